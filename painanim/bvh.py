@@ -1,0 +1,373 @@
+"""BVH reader and writer (Biovision Hierarchy), numpy only.
+
+``read(path)`` returns the motion exactly as the file states it: file units, file axes
+(``up="Y"``, ``unit="file"``), the file's rotation orders per joint.  It follows
+Blender's importer (``io_anim_bvh``) wherever the format is loose, so poses agree with
+``bpy.ops.import_anim.bvh``:
+
+* a joint with position channels takes them as its local translation (replacing its
+  OFFSET); a missing position axis reads as 0;
+* any rotation channel order per joint, 3- and 6-channel joints, ``End Site``;
+* names with spaces are joined with "_", duplicate names get ".001", ".002", ...;
+* tabs, CRLF or lone CR line ends, blank lines, exponent notation;
+* a ``Frames:`` count that disagrees with the motion lines: the lines win, with a
+  warning.
+
+Anything malformed raises :class:`BvhError` naming the file, the line and what was
+expected.  ``write(motion, path)`` writes the channels the skeleton states, so
+``read(write(m))`` equals ``m`` within 1e-6.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+
+from . import quat
+from .motion import Motion, Skeleton
+
+_AXES = "XYZ"
+
+
+class BvhError(ValueError):
+    """A malformed BVH file: ``path``, 1-based ``line`` and the message say what and where."""
+
+    def __init__(self, path, line, message):
+        self.path = os.fspath(path) if path is not None else "<bvh>"
+        self.line = line
+        self.message = message
+        where = f"{self.path}, line {line}" if line else self.path
+        super().__init__(f"{where}: {message}")
+
+
+class BvhWarning(UserWarning):
+    pass
+
+
+class _Lines:
+    """The file's non-blank lines as token lists, with their 1-based line numbers."""
+
+    def __init__(self, path, text):
+        self.path = path
+        self.raw = text.splitlines()
+        self.pos = 0  # index into self.raw
+        self.nraw = len(self.raw)
+
+    def _skip_blank(self):
+        while self.pos < self.nraw and not self.raw[self.pos].strip():
+            self.pos += 1
+
+    def peek(self):
+        self._skip_blank()
+        if self.pos >= self.nraw:
+            return None, self.nraw + 1 if self.nraw else 1
+        return self.raw[self.pos].split(), self.pos + 1
+
+    def next(self, expected):
+        tokens, lineno = self.peek()
+        if tokens is None:
+            raise BvhError(self.path, lineno, f"expected {expected}, found the end of the file")
+        self.pos += 1
+        return tokens, lineno
+
+    def error(self, lineno, msg):
+        return BvhError(self.path, lineno, msg)
+
+
+def _floats(lines, tokens, lineno, count, what):
+    if len(tokens) != count:
+        raise lines.error(lineno, f"expected {what} ({count} numbers), found {len(tokens)}")
+    try:
+        vals = [float(t) for t in tokens]
+    except ValueError:
+        bad = next(t for t in tokens if not _is_float(t))
+        raise lines.error(lineno, f"expected a number in {what}, found {bad!r}") from None
+    if not all(np.isfinite(vals)):
+        raise lines.error(lineno, f"expected finite numbers in {what}, found {' '.join(tokens)}")
+    return vals
+
+
+def _is_float(token):
+    try:
+        float(token)
+        return True
+    except ValueError:
+        return False
+
+
+def read(path, *, report=None) -> Motion:
+    """Read a BVH file into a :class:`Motion` in the file's own axes and units.
+
+    ``report(kind_set, message)`` receives warnings (as Blender operators take them);
+    without it they go to :mod:`warnings` as :class:`BvhWarning`.  Raises
+    :class:`BvhError` for a malformed file and ``OSError`` if it cannot be read.
+    """
+    with open(path, "rb") as fh:
+        data = fh.read()
+    return parse(data, path=path, report=report)
+
+
+def parse(data, *, path="<bvh>", report=None) -> Motion:
+    """Parse BVH text (``str`` or ``bytes``); see :func:`read`."""
+    if isinstance(data, bytes):
+        nul = data.find(b"\x00")
+        if nul >= 0:
+            raise BvhError(path, data.count(b"\n", 0, nul) + 1, "expected text, found binary data (NUL byte)")
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            text = data.decode("latin-1")
+    else:
+        text = data
+    lines = _Lines(path, text)
+    warn_list = []
+
+    def warn(msg):
+        warn_list.append(msg)
+        if report is not None:
+            report({"WARNING"}, msg)
+        else:
+            warnings.warn(msg, BvhWarning, stacklevel=3)
+
+    tokens, lineno = lines.next("HIERARCHY")
+    if tokens[0].upper() != "HIERARCHY":
+        raise lines.error(lineno, f"expected HIERARCHY, found {tokens[0][:40]!r}")
+
+    names, parents, offsets, end_sites, orders, has_pos = [], [], [], [], [], []
+    chan_map = []  # per joint: list of (column, kind) kind 0..2 position axis, 3..5 rotation axis
+    column = 0
+    stack = []  # joint indices; -2 marks an End Site block
+    seen_names = set()
+
+    tokens, lineno = lines.next("ROOT")
+    if tokens[0].upper() != "ROOT":
+        raise lines.error(lineno, f"expected ROOT, found {tokens[0][:40]!r}")
+    pending = (tokens, lineno)
+    while True:
+        if pending is not None:
+            tokens, lineno = pending
+            pending = None
+        else:
+            tokens, lineno = lines.next("JOINT, End Site, '}' or MOTION")
+        key = tokens[0].upper()
+        if key in ("ROOT", "JOINT"):
+            if key == "ROOT" and (stack or names):
+                raise lines.error(lineno, "expected one ROOT; a second ROOT is not supported")
+            if key == "JOINT" and not stack:
+                raise lines.error(lineno, "expected MOTION after the ROOT's closing '}', found JOINT")
+            if stack and stack[-1] == -2:
+                raise lines.error(lineno, "expected '}' closing the End Site, found JOINT")
+            if len(tokens) < 2:
+                raise lines.error(lineno, f"expected a name after {tokens[0]}")
+            name = "_".join(tokens[1:])
+            if name in seen_names:
+                base, k = name, 1
+                while (name := "%s.%03d" % (base, k)) in seen_names:
+                    k += 1
+            seen_names.add(name)
+            t, ln = lines.next("'{'")
+            if t != ["{"]:
+                raise lines.error(ln, f"expected '{{' after {key} {name}, found {' '.join(t)[:40]!r}")
+            t, ln = lines.next("OFFSET")
+            if t[0].upper() != "OFFSET":
+                raise lines.error(ln, f"expected OFFSET for joint {name}, found {t[0][:40]!r}")
+            off = _floats(lines, t[1:], ln, 3, f"the OFFSET of {name}")
+            t, ln = lines.next("CHANNELS")
+            if t[0].upper() != "CHANNELS":
+                raise lines.error(ln, f"expected CHANNELS for joint {name}, found {t[0][:40]!r}")
+            try:
+                n_ch = int(t[1])
+            except (IndexError, ValueError):
+                raise lines.error(ln, "expected a channel count after CHANNELS") from None
+            ch_names = t[2:]
+            if n_ch != len(ch_names):
+                raise lines.error(ln, f"expected {n_ch} channel names as CHANNELS states, found {len(ch_names)}")
+            if n_ch not in (0, 3, 6):
+                raise lines.error(ln, f"expected 3 or 6 channels, found {n_ch}")
+            cmap, order, pos = [], "", False
+            for c in ch_names:
+                cl = c.lower()
+                if len(cl) == 9 and cl[0] in "xyz" and cl[1:] == "position":
+                    cmap.append((column, "xyz".index(cl[0])))
+                    pos = True
+                elif len(cl) == 9 and cl[0] in "xyz" and cl[1:] == "rotation":
+                    if cl[0].upper() in order:
+                        raise lines.error(ln, f"expected each rotation axis once, found {c} twice")
+                    cmap.append((column, 3 + "xyz".index(cl[0])))
+                    order += cl[0].upper()
+                else:
+                    raise lines.error(ln, f"expected X/Y/Z position or rotation channel names, found {c!r}")
+                column += 1
+            if order and len(order) != 3:
+                # Fill the missing axes in XYZ order; their angle is 0 on every frame.
+                order += "".join(a for a in _AXES if a not in order)
+            names.append(name)
+            parents.append(stack[-1] if stack else -1)
+            offsets.append(off)
+            end_sites.append([np.nan] * 3)
+            orders.append(order)
+            has_pos.append(pos)
+            chan_map.append(cmap)
+            stack.append(len(names) - 1)
+        elif key == "END":
+            if len(tokens) < 2 or tokens[1].upper() != "SITE":
+                raise lines.error(lineno, f"expected 'End Site', found {' '.join(tokens)[:40]!r}")
+            if not stack or stack[-1] < 0:
+                raise lines.error(lineno, "expected an End Site inside a joint")
+            t, ln = lines.next("'{'")
+            if t != ["{"]:
+                raise lines.error(ln, f"expected '{{' after End Site, found {' '.join(t)[:40]!r}")
+            t, ln = lines.next("OFFSET")
+            if t[0].upper() != "OFFSET":
+                raise lines.error(ln, f"expected OFFSET in End Site, found {t[0][:40]!r}")
+            end_sites[stack[-1]] = _floats(lines, t[1:], ln, 3, "the End Site OFFSET")
+            stack.append(-2)
+        elif tokens == ["}"]:
+            if not stack:
+                raise lines.error(lineno, "expected MOTION, found an extra '}'")
+            stack.pop()
+        elif key == "MOTION":
+            if stack:
+                raise lines.error(lineno, f"expected '}}' closing {len(stack)} open block(s) before MOTION")
+            break
+        else:
+            raise lines.error(lineno, f"expected JOINT, End Site, '}}' or MOTION, found {tokens[0][:40]!r}")
+        if not stack and names and tokens == ["}"]:
+            # The ROOT block closed: the next thing must be MOTION.
+            t, ln = lines.next("MOTION")
+            if t[0].upper() != "MOTION":
+                raise lines.error(ln, f"expected MOTION, found {t[0][:40]!r}")
+            break
+
+    t, ln = lines.next("'Frames:'")
+    if t[0].lower() != "frames:" or len(t) != 2:
+        raise lines.error(ln, f"expected 'Frames: <count>', found {' '.join(t)[:40]!r}")
+    try:
+        declared = int(t[1])
+    except ValueError:
+        raise lines.error(ln, f"expected an integer frame count, found {t[1]!r}") from None
+    t, ln = lines.next("'Frame Time:'")
+    if len(t) != 3 or t[0].lower() != "frame" or t[1].lower() != "time:":
+        raise lines.error(ln, f"expected 'Frame Time: <seconds>', found {' '.join(t)[:40]!r}")
+    frame_time = _floats(lines, t[2:], ln, 1, "the frame time")[0]
+    if not frame_time > 0:
+        raise lines.error(ln, f"expected a positive frame time, found {t[2]}")
+
+    # Motion lines: the rest of the file, blank lines skipped.
+    first = lines.pos
+    raw = lines.raw[first:]
+    keep = [i for i, s in enumerate(raw) if s.strip()]
+    n_frames = len(keep)
+    if n_frames == 0:
+        raise BvhError(path, lines.nraw + 1, "expected at least one frame of motion data, found none")
+    body = " ".join(raw[i] for i in keep)
+    values = None
+    try:
+        values = np.array(body.split(), dtype=float)
+    except ValueError:
+        pass
+    if values is None or values.size != n_frames * column or not np.isfinite(values).all():
+        # Slow path only to say which line is wrong.
+        for i in keep:
+            toks = raw[i].split()
+            _floats(lines, toks, first + i + 1, column, "one frame of channel values")
+        raise BvhError(path, first + keep[-1] + 1, "expected channel values")  # pragma: no cover
+    values = values.reshape(n_frames, column)
+    if declared != n_frames:
+        warn(f"{os.path.basename(os.fspath(path))}: header says Frames: {declared} but the file has "
+             f"{n_frames} frame lines; using {n_frames}")
+
+    J = len(names)
+    offsets = np.asarray(offsets, dtype=float)
+    translations = np.broadcast_to(offsets, (n_frames, J, 3)).copy()
+    rotations = np.empty((n_frames, J, 4))
+    rotations[:] = (1.0, 0.0, 0.0, 0.0)
+    for j, cmap in enumerate(chan_map):
+        if has_pos[j]:
+            translations[:, j] = 0.0
+        angles = np.zeros((n_frames, 3))
+        order = orders[j]
+        for col, kind in cmap:
+            if kind < 3:
+                translations[:, j, kind] = values[:, col]
+            else:
+                angles[:, order.index(_AXES[kind - 3])] = values[:, col]
+        if order:
+            rotations[:, j] = quat.from_euler(np.radians(angles), order)
+    skel = Skeleton(names, parents, offsets, np.asarray(end_sites, dtype=float), orders, has_pos,
+                    [[kind for _, kind in cmap] for cmap in chan_map])
+    stem = os.path.splitext(os.path.basename(os.fspath(path)))[0] if path else ""
+    return Motion(skel, translations, rotations, fps=1.0 / frame_time, up="Y", unit="file",
+                  forward="Z", name=stem, warnings=warn_list)
+
+
+def _fmt(a):
+    return np.char.mod("%.10g", a)
+
+
+def write(motion: Motion, path) -> None:
+    """Write ``motion`` as a BVH file.
+
+    Each joint gets the channels its skeleton states (position channels where
+    ``position_channels`` is set, rotations in ``rot_orders``, ZXY where empty).  The
+    motion is written in its own axes and units; convert first for another space.
+    """
+    skel = motion.skeleton
+    layout = skel.channel_layout
+    J = len(skel)
+    out = ["HIERARCHY"]
+    children = [[] for _ in range(J)]
+    for j in range(1, J):
+        children[skel.parents[j]].append(j)
+    columns = []  # (joint, kind)
+    orders = []
+    for j in range(J):
+        order = skel.rot_orders[j] or "ZXY"
+        orders.append(order)
+        if layout is not None and layout[j] and skel.rot_orders[j]:
+            kinds = list(layout[j])
+        else:
+            kinds = ([0, 1, 2] if skel.position_channels[j] else []) + [3 + _AXES.index(a) for a in order]
+        columns.extend((j, k) for k in kinds)
+
+    def emit(j, depth):
+        ind = "\t" * depth
+        out.append(f"{ind}{'ROOT' if skel.parents[j] < 0 else 'JOINT'} {skel.names[j]}")
+        out.append(ind + "{")
+        o = skel.offsets[j]
+        out.append(f"{ind}\tOFFSET {o[0]:.10g} {o[1]:.10g} {o[2]:.10g}")
+        kinds = [k for jj, k in columns if jj == j]
+        names = [("%sposition" if k < 3 else "%srotation") % _AXES[k % 3] for k in kinds]
+        out.append(f"{ind}\tCHANNELS {len(names)} {' '.join(names)}")
+        for c in children[j]:
+            emit(c, depth + 1)
+        e = skel.end_sites[j]
+        if not np.isnan(e).any():
+            out.append(f"{ind}\tEnd Site")
+            out.append(ind + "\t{")
+            out.append(f"{ind}\t\tOFFSET {e[0]:.10g} {e[1]:.10g} {e[2]:.10g}")
+            out.append(ind + "\t}")
+        out.append(ind + "}")
+
+    emit(0, 0)
+    F = motion.num_frames
+    out.append("MOTION")
+    out.append(f"Frames: {F}")
+    out.append(f"Frame Time: {1.0 / motion.fps:.10g}")
+    data = np.empty((F, len(columns)))
+    eulers = {}
+    for c, (j, k) in enumerate(columns):
+        if k < 3:
+            data[:, c] = motion.translations[:, j, k]
+        else:
+            if j not in eulers:
+                eulers[j] = np.degrees(quat.to_euler(motion.rotations[:, j], orders[j]))
+            data[:, c] = eulers[j][:, orders[j].index(_AXES[k - 3])]
+    text = "\n".join(out) + "\n"
+    rows = [" ".join(r) for r in _fmt(data)]
+    with open(path, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+        fh.write("\n".join(rows))
+        fh.write("\n")

@@ -1,0 +1,293 @@
+"""Skeleton and Motion: the data model every PainAnim algorithm works on.
+
+See the package docstring for the conventions (shapes, wxyz quaternions, axes, units).
+A Skeleton is the rest pose (joint names, parents, offsets) plus what a BVH file says
+about its channels, so a Motion can be written back as the file stated it.  A Motion is
+a Skeleton animated: local translations ``(F, J, 3)`` and local rotations ``(F, J, 4)``.
+Forward kinematics is vectorised over frames with one pass over the joints in parent
+order.  Nothing here mutates its inputs; ``Motion.copy`` and ``Motion.replace`` give
+new Motions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace as _dc_replace
+
+import numpy as np
+
+from . import quat
+
+UP_AXES = ("X", "Y", "Z")
+
+
+def axis_index(axis: str) -> int:
+    """0, 1 or 2 for "X", "Y", "Z" (a leading sign is ignored)."""
+    return UP_AXES.index(axis.strip("+-").upper())
+
+
+@dataclass(eq=False)
+class Skeleton:
+    """A joint hierarchy at rest.
+
+    names        joint names, unique, ``(J,)``
+    parents      parent index per joint, -1 for the root; parents come before children
+    offsets      rest offset of each joint from its parent, in the parent's frame ``(J, 3)``
+                 (for the root: its rest position)
+    end_sites    offset of the joint's End Site, ``(J, 3)``, NaN where the joint has none
+    rot_orders   Euler order of each joint's rotation channels as the file lists them
+                 ("ZXY", ...); "" when the joint has no rotation channels
+    position_channels  which joints carry position channels ``(J,)`` bool
+    channel_layout     per joint, the file's channel kinds in file order (0-2 position
+                 X/Y/Z, 3-5 rotation X/Y/Z), or None; kept so a write repeats the file
+    """
+
+    names: list
+    parents: np.ndarray
+    offsets: np.ndarray
+    end_sites: np.ndarray = None
+    rot_orders: list = None
+    position_channels: np.ndarray = None
+    channel_layout: list = None
+
+    def __post_init__(self):
+        self.names = list(self.names)
+        self.parents = np.asarray(self.parents, dtype=np.int64)
+        self.offsets = np.asarray(self.offsets, dtype=float).reshape(-1, 3)
+        n = len(self.names)
+        if self.end_sites is None:
+            self.end_sites = np.full((n, 3), np.nan)
+        self.end_sites = np.asarray(self.end_sites, dtype=float).reshape(-1, 3)
+        if self.rot_orders is None:
+            self.rot_orders = ["ZXY"] * n
+        self.rot_orders = list(self.rot_orders)
+        if self.position_channels is None:
+            self.position_channels = np.arange(n) == 0
+        self.position_channels = np.asarray(self.position_channels, dtype=bool)
+        if not (len(self.parents) == len(self.offsets) == len(self.end_sites) == n
+                == len(self.rot_orders) == len(self.position_channels)):
+            raise ValueError("Skeleton arrays disagree on the number of joints")
+        if n == 0:
+            raise ValueError("a Skeleton needs at least one joint")
+        if self.parents[0] != -1 or np.any(self.parents[1:] >= np.arange(1, n)) or np.any(self.parents[1:] < 0):
+            raise ValueError("joint 0 must be the only root and parents must precede children")
+        if len(set(self.names)) != n:
+            raise ValueError("joint names must be unique")
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Index of the joint called ``name`` (KeyError naming it if absent)."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no joint named {name!r}") from None
+
+    def children(self, j: int) -> list:
+        return [int(c) for c in np.nonzero(self.parents == j)[0]]
+
+    def descendants(self, j: int) -> list:
+        """``j`` and every joint below it."""
+        inside = np.zeros(len(self), dtype=bool)
+        inside[j] = True
+        for c in range(j + 1, len(self)):
+            if inside[self.parents[c]]:
+                inside[c] = True
+        return [int(i) for i in np.nonzero(inside)[0]]
+
+    def chain(self, j: int) -> list:
+        """Joint indices from the root down to ``j``."""
+        out = []
+        while j >= 0:
+            out.append(int(j))
+            j = int(self.parents[j])
+        return out[::-1]
+
+    def rest_positions(self) -> np.ndarray:
+        """World positions ``(J, 3)`` of the joints in the all-identity rest pose."""
+        p = np.zeros((len(self), 3))
+        for j in range(len(self)):
+            par = self.parents[j]
+            p[j] = self.offsets[j] if par < 0 else p[par] + self.offsets[j]
+        return p
+
+    def bone_lengths(self) -> np.ndarray:
+        """Length of the offset of each joint from its parent (0 for the root)."""
+        lengths = np.linalg.norm(self.offsets, axis=-1)
+        lengths[self.parents < 0] = 0.0
+        return lengths
+
+    def copy(self) -> "Skeleton":
+        return Skeleton(list(self.names), self.parents.copy(), self.offsets.copy(),
+                        self.end_sites.copy(), list(self.rot_orders), self.position_channels.copy(),
+                        None if self.channel_layout is None else [list(c) for c in self.channel_layout])
+
+    def same_structure(self, other: "Skeleton") -> bool:
+        return self.names == other.names and np.array_equal(self.parents, other.parents)
+
+
+@dataclass(eq=False)
+class Motion:
+    """A Skeleton animated over ``F`` frames.
+
+    translations  local joint translations ``(F, J, 3)``; for joints without position
+                  channels this is the skeleton's rest offset on every frame
+    rotations     local joint rotations ``(F, J, 4)``, wxyz, unit
+    fps           frames per second
+    up            "Y" (BVH as read) or "Z" (Blender space)
+    unit          "file" (numbers as the file states them) or "m"
+    forward       the axis the character's rest pose faces (informative; heading is
+                  measured from the motion itself)
+    name          a label, usually the file's stem
+    """
+
+    skeleton: Skeleton
+    translations: np.ndarray
+    rotations: np.ndarray
+    fps: float
+    up: str = "Y"
+    unit: str = "file"
+    forward: str = "Z"
+    name: str = ""
+    warnings: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self.translations = np.asarray(self.translations, dtype=float)
+        self.rotations = np.asarray(self.rotations, dtype=float)
+        J = len(self.skeleton)
+        if self.translations.ndim != 3 or self.translations.shape[1:] != (J, 3):
+            raise ValueError(f"translations must be (F, {J}, 3), got {self.translations.shape}")
+        if self.rotations.shape != self.translations.shape[:2] + (4,):
+            raise ValueError(f"rotations must be (F, {J}, 4), got {self.rotations.shape}")
+        self.fps = float(self.fps)
+        if not self.fps > 0:
+            raise ValueError("fps must be positive")
+        axis_index(self.up)
+
+    # -- basic facts -------------------------------------------------------------------
+    @property
+    def num_frames(self) -> int:
+        return self.rotations.shape[0]
+
+    def __len__(self) -> int:
+        return self.num_frames
+
+    @property
+    def root_translation(self) -> np.ndarray:
+        """The root joint's translation ``(F, 3)``."""
+        return self.translations[:, 0]
+
+    @property
+    def up_index(self) -> int:
+        return axis_index(self.up)
+
+    @property
+    def ground_axes(self) -> tuple:
+        """The two axes spanning the ground plane (normal to ``up``)."""
+        u = self.up_index
+        return tuple(i for i in range(3) if i != u)
+
+    @property
+    def up_vector(self) -> np.ndarray:
+        v = np.zeros(3)
+        v[self.up_index] = 1.0
+        return v
+
+    # -- copies --------------------------------------------------------------------------
+    def copy(self) -> "Motion":
+        return _dc_replace(self, skeleton=self.skeleton.copy(), translations=self.translations.copy(),
+                           rotations=self.rotations.copy(), warnings=list(self.warnings))
+
+    def replace(self, **changes) -> "Motion":
+        """A new Motion with some fields replaced (arrays are not copied)."""
+        return _dc_replace(self, **changes)
+
+    def frames(self, start: int, stop: int = None) -> "Motion":
+        """Frames ``start .. stop-1`` as a new Motion (copies)."""
+        sl = slice(start, stop)
+        return self.replace(translations=self.translations[sl].copy(), rotations=self.rotations[sl].copy())
+
+    def take(self, indices) -> "Motion":
+        """The given frame indices, in that order, as a new Motion."""
+        idx = np.asarray(indices, dtype=np.int64)
+        return self.replace(translations=self.translations[idx], rotations=self.rotations[idx])
+
+    # -- kinematics -------------------------------------------------------------------------
+    def forward_kinematics(self) -> tuple:
+        """World positions ``(F, J, 3)`` and world rotations ``(F, J, 4)`` of every joint."""
+        return forward_kinematics(self.skeleton.parents, self.translations, self.rotations)
+
+    def world_positions(self) -> np.ndarray:
+        """World positions ``(F, J, 3)`` of every joint on every frame."""
+        return self.forward_kinematics()[0]
+
+    def world_rotations(self) -> np.ndarray:
+        return self.forward_kinematics()[1]
+
+    def end_site_positions(self, world=None) -> np.ndarray:
+        """World positions ``(F, J, 3)`` of each joint's End Site (NaN where none)."""
+        p, g = world if world is not None else self.forward_kinematics()
+        return p + quat.rotate(g, self.skeleton.end_sites[None])
+
+    def hips_index(self) -> int:
+        """The joint that carries the character's root motion.
+
+        Joint 0 unless it never moves and a descendant's translation does (the Bandai
+        Namco files keep a still ``joint_Root`` above a moving ``Hips``).
+        """
+        t = self.translations
+        for j in range(len(self.skeleton)):
+            if not self.skeleton.position_channels[j]:
+                continue
+            if len(t) > 1 and np.ptp(t[:, j], axis=0).max() > 1e-9:
+                return j
+        return 0
+
+    def root_positions(self, world=None) -> np.ndarray:
+        """World position ``(F, 3)`` of the root-motion joint (see ``hips_index``)."""
+        p = world[0] if world is not None else self.world_positions()
+        return p[:, self.hips_index()]
+
+    def figure_height(self) -> float:
+        """Rest-pose extent of the skeleton (joints and End Sites), in the motion's unit.
+
+        The largest side of the bounding box, so a rest pose lying sideways (Bandai)
+        measures the same as an upright one.
+        """
+        rest = self.skeleton.rest_positions()
+        ends = rest + self.skeleton.end_sites
+        # Only the body below the root-motion joint: a still joint_Root far from the
+        # Hips (Bandai) is not part of the figure.
+        body = self.skeleton.descendants(self.hips_index())
+        rest, ends = rest[body], ends[body]
+        pts = np.concatenate((rest, ends[~np.isnan(ends).any(axis=1)]))
+        return float(np.ptp(pts, axis=0).max())
+
+
+def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:
+    """World positions and rotations from local translations and rotations.
+
+    ``parents (J,)`` with parents before children; ``translations (F, J, 3)``;
+    ``rotations (F, J, 4)``.  Returns ``(positions (F, J, 3), rotations (F, J, 4))``.
+    """
+    F, J = rotations.shape[:2]
+    pos = np.empty((F, J, 3))
+    rot = np.empty((F, J, 4))
+    for j in range(J):
+        p = parents[j]
+        if p < 0:
+            pos[:, j] = translations[:, j]
+            rot[:, j] = rotations[:, j]
+        else:
+            pos[:, j] = pos[:, p] + quat.rotate(rot[:, p], translations[:, j])
+            rot[:, j] = quat.mul(rot[:, p], rotations[:, j])
+    return pos, rot
+
+
+def rest_translations(skeleton: Skeleton, num_frames: int) -> np.ndarray:
+    """``(F, J, 3)`` filled with the skeleton's rest offsets."""
+    return np.broadcast_to(skeleton.offsets, (num_frames, len(skeleton), 3)).copy()

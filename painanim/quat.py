@@ -1,0 +1,219 @@
+"""Batched unit-quaternion utilities, order (w, x, y, z).
+
+Every function accepts arrays with any leading shape ``(...)`` and broadcasts like
+numpy; none mutates its inputs.  Euler angles are in radians and ``order`` names the
+axes in the order the angles are given, with the rotation composed as
+``R = R[order[0]] @ R[order[1]] @ R[order[2]]`` (column vectors).  That is the BVH
+channel convention: ``CHANNELS 3 Zrotation Xrotation Yrotation`` is order ``"ZXY"``.
+(Blender's ``Euler`` names the same rotation by the reversed string, ``'YXZ'``.)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+
+
+def identity(shape=()) -> np.ndarray:
+    """Identity quaternions of the given leading shape."""
+    q = np.zeros(tuple(np.atleast_1d(shape)) + (4,) if shape != () else (4,))
+    q[..., 0] = 1.0
+    return q
+
+
+def normalize(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / np.where(n == 0.0, 1.0, n)
+
+
+def conjugate(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+inverse = conjugate  # unit quaternions only
+
+
+def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` (apply ``b`` first, then ``a``)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        (
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ),
+        axis=-1,
+    )
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)``."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.stack(
+        (
+            1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
+        ),
+        axis=-1,
+    )
+    return m.reshape(q.shape[:-1] + (3, 3))
+
+
+def from_matrix(m: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w >= 0) of rotation matrices ``(..., 3, 3)``."""
+    m = np.asarray(m, dtype=float)
+    shape = m.shape[:-2]
+    m = m.reshape(-1, 3, 3)
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    # Shepperd's method: pick the largest of 4w^2, 4x^2, 4y^2, 4z^2 for stability.
+    cand = np.stack(
+        (tr, m[:, 0, 0] - m[:, 1, 1] - m[:, 2, 2], m[:, 1, 1] - m[:, 0, 0] - m[:, 2, 2],
+         m[:, 2, 2] - m[:, 0, 0] - m[:, 1, 1]),
+        axis=-1,
+    )
+    k = np.argmax(cand, axis=-1)
+    q = np.empty((m.shape[0], 4))
+    s = np.sqrt(np.maximum(1.0 + cand[np.arange(len(k)), k], 1e-300)) * 2.0
+    i0 = k == 0
+    i1 = k == 1
+    i2 = k == 2
+    i3 = k == 3
+    mm = m
+    q[i0] = np.stack((0.25 * s[i0], (mm[i0, 2, 1] - mm[i0, 1, 2]) / s[i0],
+                      (mm[i0, 0, 2] - mm[i0, 2, 0]) / s[i0], (mm[i0, 1, 0] - mm[i0, 0, 1]) / s[i0]), -1)
+    q[i1] = np.stack(((mm[i1, 2, 1] - mm[i1, 1, 2]) / s[i1], 0.25 * s[i1],
+                      (mm[i1, 0, 1] + mm[i1, 1, 0]) / s[i1], (mm[i1, 0, 2] + mm[i1, 2, 0]) / s[i1]), -1)
+    q[i2] = np.stack(((mm[i2, 0, 2] - mm[i2, 2, 0]) / s[i2], (mm[i2, 0, 1] + mm[i2, 1, 0]) / s[i2],
+                      0.25 * s[i2], (mm[i2, 1, 2] + mm[i2, 2, 1]) / s[i2]), -1)
+    q[i3] = np.stack(((mm[i3, 1, 0] - mm[i3, 0, 1]) / s[i3], (mm[i3, 0, 2] + mm[i3, 2, 0]) / s[i3],
+                      (mm[i3, 1, 2] + mm[i3, 2, 1]) / s[i3], 0.25 * s[i3]), -1)
+    q = canonical(normalize(q))
+    return q.reshape(shape + (4,))
+
+
+def canonical(q: np.ndarray) -> np.ndarray:
+    """The same rotations with w >= 0 (q and -q are one rotation)."""
+    q = np.asarray(q, dtype=float)
+    return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    axis = np.asarray(axis, dtype=float)
+    angle = np.asarray(angle, dtype=float)
+    n = np.linalg.norm(axis, axis=-1, keepdims=True)
+    axis = axis / np.where(n == 0.0, 1.0, n)
+    half = 0.5 * angle[..., None]
+    return np.concatenate((np.cos(half), np.sin(half) * axis), axis=-1)
+
+
+def _axis_quat(axis_index: int, angle: np.ndarray) -> np.ndarray:
+    angle = np.asarray(angle, dtype=float)
+    q = np.zeros(angle.shape + (4,))
+    q[..., 0] = np.cos(0.5 * angle)
+    q[..., 1 + axis_index] = np.sin(0.5 * angle)
+    return q
+
+
+def from_euler(angles: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """Quaternions of Euler angles ``(..., 3)`` (radians) given in ``order``."""
+    angles = np.asarray(angles, dtype=float)
+    order = order.upper()
+    q = _axis_quat(_AXIS[order[0]], angles[..., 0])
+    q = mul(q, _axis_quat(_AXIS[order[1]], angles[..., 1]))
+    return mul(q, _axis_quat(_AXIS[order[2]], angles[..., 2]))
+
+
+def to_euler(q: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """Euler angles ``(..., 3)`` in radians, in ``order``, of unit quaternions.
+
+    The inverse of :func:`from_euler`; the middle angle lies in [-pi/2, pi/2].
+    """
+    order = order.upper()
+    i, j, k = (_AXIS[c] for c in order)
+    m = to_matrix(q)
+    # For R = Ri(a) Rj(b) Rk(c) with (i, j, k) a permutation: parity decides signs.
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    sb = np.clip(sign * m[..., i, k], -1.0, 1.0)
+    b = np.arctan2(sb, np.hypot(m[..., i, i], m[..., i, j]))
+    cb = np.hypot(m[..., i, i], m[..., i, j])
+    gimbal = cb < 1e-7
+    a = np.arctan2(-sign * m[..., j, k], m[..., k, k])
+    c = np.arctan2(-sign * m[..., i, j], m[..., i, i])
+    # At gimbal lock only a +/- c is defined; put it all in a.
+    a_g = np.arctan2(sign * m[..., k, j], m[..., j, j])
+    a = np.where(gimbal, a_g, a)
+    c = np.where(gimbal, 0.0, c)
+    return np.stack((a, b, c), axis=-1)
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.sum(np.asarray(a, dtype=float) * np.asarray(b, dtype=float), axis=-1)
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t) -> np.ndarray:
+    """Spherical interpolation from ``a`` (t=0) to ``b`` (t=1) on the shorter arc.
+
+    ``t`` broadcasts against the leading shape of ``a`` and ``b``.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    t = np.asarray(t, dtype=float)[..., None]
+    d = dot(a, b)[..., None]
+    b = np.where(d < 0.0, -b, b)
+    d = np.abs(d)
+    d = np.minimum(d, 1.0)
+    theta = np.arccos(d)
+    s = np.sin(theta)
+    small = s < 1e-6
+    safe = np.where(small, 1.0, s)
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    wb = np.where(small, t, np.sin(t * theta) / safe)
+    return normalize(wa * a + wb * b)
+
+
+def angle(q: np.ndarray) -> np.ndarray:
+    """Rotation angle in radians, in [0, pi]."""
+    q = np.asarray(q, dtype=float)
+    return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
+
+
+def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The shortest rotation taking direction ``u`` to direction ``v``."""
+    u = np.asarray(u, dtype=float)
+    v = np.asarray(v, dtype=float)
+    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-300)
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+    w = 1.0 + np.sum(u * v, axis=-1, keepdims=True)
+    xyz = np.cross(u, v)
+    # Opposite vectors: any axis perpendicular to u.
+    opposite = w[..., 0] < 1e-9
+    if np.any(opposite):
+        alt = np.cross(u, np.array([1.0, 0.0, 0.0]))
+        alt2 = np.cross(u, np.array([0.0, 1.0, 0.0]))
+        use2 = np.linalg.norm(alt, axis=-1, keepdims=True) < 1e-6
+        alt = np.where(use2, alt2, alt)
+        xyz = np.where(opposite[..., None], alt, xyz)
+        w = np.where(opposite[..., None], 0.0, w)
+    return normalize(np.concatenate((w, xyz), axis=-1))
