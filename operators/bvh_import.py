@@ -1,0 +1,101 @@
+"""Import a BVH file as a new armature with a slotted action (the worker behind
+``painanim.import_bvh``; callable from scripts with any ``report``).
+
+The file is parsed by the numpy core (``painanim.bvh``), converted to Blender space
+explicitly (``painanim.space.to_blender``: axes as options, scale given or guessed),
+optionally resampled, and baked through :mod:`.scene`.  Nothing in the scene changes
+until the file has parsed; if anything fails later, what was created is removed.
+"""
+
+from __future__ import annotations
+
+import os
+
+import bpy
+
+from ..painanim import bvh, resample, space
+from . import scene
+
+FPS_MODES = (
+    ("KEEP", "One Key per Frame", "One key per BVH frame, whatever the scene's frame rate"),
+    ("RESAMPLE", "Resample to Scene", "Resample the motion to the scene's frame rate (same duration)"),
+    ("SET_SCENE", "Set Scene Rate", "Set the scene's frame rate to the file's and key every frame"),
+)
+
+
+def set_scene_fps(scene_data, fps: float) -> None:
+    """Set ``scene.render.fps``/``fps_base`` to ``fps`` (integer rate where it is one)."""
+    r = scene_data.render
+    rounded = round(fps)
+    if abs(fps - rounded) < 1e-3 * fps:
+        r.fps, r.fps_base = int(rounded), 1.0
+    else:
+        base = max(1, int(round(fps))) / fps
+        r.fps, r.fps_base = max(1, int(round(fps))), base
+
+
+def scene_fps(scene_data) -> float:
+    return scene_data.render.fps / scene_data.render.fps_base
+
+
+def read_blender_motion(filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", report=print):
+    """Parse ``filepath`` and convert it to Blender space; returns ``(motion, scale, unit)``."""
+    motion = bvh.read(filepath, report=report)
+    if scale == "AUTO":
+        factor, unit = space.guess_scale(motion)
+    else:
+        factor, unit = float(scale), "given"
+    return space.to_blender(motion, factor, axis_forward, axis_up), factor, unit
+
+
+def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", frame_start=1,
+         fps_mode="KEEP", action_name="", rotation_mode="NATIVE", update_scene_range=True,
+         report=print):
+    """Import ``filepath`` as a new armature; returns ``(object, action)``.
+
+    ``scale`` is "AUTO" or metres per file unit; ``fps_mode`` one of FPS_MODES;
+    ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as Blender's
+    importer) or "QUATERNION".  Raises ``painanim.bvh.BvhError`` for a malformed file,
+    before anything in the scene changes.
+    """
+    motion, factor, unit = read_blender_motion(filepath, scale=scale, axis_forward=axis_forward,
+                                               axis_up=axis_up, report=report)
+    sc = context.scene
+    if fps_mode == "RESAMPLE":
+        motion = resample.resample(motion, scene_fps(sc))
+    name = bpy.path.display_name_from_filepath(os.fspath(filepath))
+    created_ob = created_arm = created_action = None
+    old_fps = (sc.render.fps, sc.render.fps_base)
+    old_range = (sc.frame_start, sc.frame_end)
+    try:
+        ob, rig = scene.build_armature(context, motion.skeleton, name)
+        created_ob, created_arm = ob, ob.data
+        if rotation_mode == "QUATERNION":
+            modes = "QUATERNION"
+        else:
+            modes = [o if o else "XYZ" for o in motion.skeleton.rot_orders]
+        action, _slot = scene.write_motion(ob, motion, rig, action_name=action_name or name,
+                                           frame_start=frame_start, rotation_mode=modes, owned=False)
+        created_action = action
+        action["painanim_source"] = os.path.basename(os.fspath(filepath))
+        if fps_mode == "SET_SCENE":
+            set_scene_fps(sc, motion.fps)
+        if update_scene_range:
+            last = frame_start + motion.num_frames - 1
+            if sc.frame_end < last:
+                sc.frame_end = last
+    except Exception:
+        if created_action is not None:
+            bpy.data.actions.remove(created_action)
+        if created_ob is not None:
+            bpy.data.objects.remove(created_ob)
+        if created_arm is not None:
+            bpy.data.armatures.remove(created_arm)
+        sc.render.fps, sc.render.fps_base = old_fps
+        sc.frame_start, sc.frame_end = old_range
+        raise
+    for w in motion.warnings:
+        pass  # already reported while parsing
+    report({"INFO"}, f"Imported {name}: {len(motion.skeleton)} bones, {motion.num_frames} frames "
+                     f"at {motion.fps:.4g} fps, scale {factor:.4g} ({unit})")
+    return ob, action

@@ -1,0 +1,106 @@
+"""The ``painanim.import_bvh`` operator (File > Import and the Pain sidebar)."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper, orientation_helper
+
+from . import bvh_import
+
+
+@orientation_helper(axis_forward="-Z", axis_up="Y")
+class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
+    """Import a BVH motion-capture file as an armature with a slotted action"""
+
+    bl_idname = "painanim.import_bvh"
+    bl_label = "Import BVH (PainAnim)"
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
+
+    filename_ext = ".bvh"
+    filter_glob: StringProperty(default="*.bvh", options={"HIDDEN"})
+
+    scale_mode: EnumProperty(
+        name="Scale",
+        description="How file units become metres",
+        items=(("AUTO", "Automatic", "Guess the unit from the skeleton's height (cm, mm, inches, CMU units, m)"),
+               ("FACTOR", "Factor", "Multiply file units by the Factor")),
+        default="AUTO",
+    )
+    scale: FloatProperty(
+        name="Factor", description="Metres per file unit when Scale is Factor",
+        default=0.01, min=1e-6, max=1e6, soft_min=1e-4, soft_max=100.0, precision=4,
+    )
+    frame_start: IntProperty(
+        name="Start Frame", description="Scene frame of the clip's first frame", default=1,
+        min=-1048574, max=1048574,
+    )
+    fps_mode: EnumProperty(
+        name="Frame Rate", description="How the file's frame rate meets the scene's",
+        items=bvh_import.FPS_MODES, default="KEEP",
+    )
+    rotation_mode: EnumProperty(
+        name="Rotation",
+        description="Rotation channels written to the action",
+        items=(("NATIVE", "Euler (File Order)", "Euler curves in each joint's channel order, as Blender's importer"),
+               ("QUATERNION", "Quaternion", "Quaternion curves (no gimbal lock)")),
+        default="NATIVE",
+    )
+    action_name: StringProperty(
+        name="Action Name", description="Name of the new action (empty: the file's name)", default="",
+    )
+    update_scene_range: BoolProperty(
+        name="Extend Scene Range", description="Extend the scene's end frame to the clip's last frame",
+        default=True,
+    )
+
+    def execute(self, context):
+        from ..painanim.bvh import BvhError
+
+        try:
+            ob, action = bvh_import.load(
+                context, self.filepath,
+                scale="AUTO" if self.scale_mode == "AUTO" else self.scale,
+                axis_forward=self.axis_forward, axis_up=self.axis_up,
+                frame_start=self.frame_start, fps_mode=self.fps_mode,
+                action_name=self.action_name, rotation_mode=self.rotation_mode,
+                update_scene_range=self.update_scene_range, report=self.report,
+            )
+        except (BvhError, OSError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "scale_mode")
+        row = layout.row()
+        row.active = self.scale_mode == "FACTOR"
+        row.prop(self, "scale")
+        layout.prop(self, "axis_forward")
+        layout.prop(self, "axis_up")
+        layout.prop(self, "frame_start")
+        layout.prop(self, "fps_mode")
+        layout.prop(self, "rotation_mode")
+        layout.prop(self, "action_name")
+        layout.prop(self, "update_scene_range")
+
+
+def menu_func_import(self, context):
+    self.layout.operator(PAINANIM_OT_import_bvh.bl_idname, text="Motion Capture, PainAnim (.bvh)")
+
+
+classes = (PAINANIM_OT_import_bvh,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_import.append(menu_func_import)
+
+
+def unregister():
+    bpy.types.TOPBAR_MT_file_import.remove(menu_func_import)
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

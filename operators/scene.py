@@ -1,0 +1,489 @@
+"""The scene boundary: the one module that turns core arrays into Blender data and back.
+
+Everything that touches armature rest data, actions, slots, channelbags, F-curves or
+NLA tracks lives here; operators and the batch command call these functions with
+numpy arrays and ``painanim`` Motions.  It writes through slotted actions (layers,
+keyframe strips, channelbags), never the legacy ``action.fcurves`` that 5.0 removed,
+and it writes keys in bulk (``keyframe_points.add`` + ``foreach_set``), so it runs
+unchanged on Blender 4.5 LTS and 5.x.
+
+Conversion between a core Motion (all-identity rest, see ``painanim.__init__``) and a
+pose bone's channels uses each bone's rest matrix ``B`` (``bone.matrix_local``):
+``basis_rotation = B^-1 q B`` and ``location = B^-1 (t - rest_offset)``, which is what
+Blender's own BVH importer does, so both give the same evaluated pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from ..painanim import quat
+from ..painanim.motion import Motion, Skeleton
+
+OWNER_KEY = "painanim_owner"   # custom property marking data PainAnim made
+OWNER_VALUE = 1
+LINEAR = 1                     # Keyframe.interpolation enum value (same on 4.5 and 5.x)
+
+
+# ------------------------------------------------------------------------------------
+# Rest data
+# ------------------------------------------------------------------------------------
+
+@dataclass
+class Rig:
+    """An armature seen as a core Skeleton plus what the boundary needs to convert poses.
+
+    ``skeleton``  the armature's bones as a Skeleton (armature space, all-identity rest)
+    ``bone_names`` bone names in skeleton order (== skeleton.names)
+    ``rest_q``    bone rest orientations ``(J, 4)`` (from ``matrix_local``), armature space
+    ``up``, ``unit`` the rig's space ("Z", "m" for anything built in Blender)
+    """
+
+    skeleton: Skeleton
+    rest_q: np.ndarray
+    up: str = "Z"
+    unit: str = "m"
+
+    @property
+    def bone_names(self):
+        return self.skeleton.names
+
+
+def rig_from_armature(ob) -> Rig:
+    """Read an armature object's rest pose into a :class:`Rig` (nothing is changed)."""
+    bones = ob.data.bones
+    n = len(bones)
+    names = [b.name for b in bones]
+    index = {nm: i for i, nm in enumerate(names)}
+    mats = np.empty(n * 16, dtype=np.float32)
+    bones.foreach_get("matrix_local", mats)
+    mats = mats.astype(float).reshape(n, 4, 4).transpose(0, 2, 1)
+    # Parents before children: Blender lists bones depth-first from the roots, but do
+    # not rely on it; order by depth when needed.
+    parents = np.array([index[b.parent.name] if b.parent else -1 for b in bones], dtype=np.int64)
+    if np.any(parents[1:] >= np.arange(1, n)) or (n and parents[0] != -1):
+        order = _topological(parents)
+        names = [names[i] for i in order]
+        mats = mats[order]
+        remap = np.empty(n, dtype=np.int64)
+        remap[order] = np.arange(n)
+        parents = np.array([remap[parents[i]] if parents[i] >= 0 else -1 for i in order], dtype=np.int64)
+    roots = np.nonzero(parents < 0)[0]
+    if len(roots) > 1:
+        raise ValueError(f"armature {ob.name!r} has {len(roots)} root bones; PainAnim needs one root")
+    heads = mats[:, :3, 3]
+    offsets = heads.copy()
+    offsets[1:] = heads[1:] - heads[parents[1:]]
+    tails = np.array([bones[nm].tail_local for nm in names], dtype=float)
+    end_sites = np.full((n, 3), np.nan)
+    has_child = np.zeros(n, dtype=bool)
+    has_child[parents[parents >= 0]] = True
+    end_sites[~has_child] = tails[~has_child] - heads[~has_child]
+    skel = Skeleton(names, parents, offsets, end_sites, ["YXZ"] * n, np.arange(n) == 0)
+    rest_q = quat.from_matrix(mats[:, :3, :3])
+    return Rig(skel, rest_q)
+
+
+def _topological(parents: np.ndarray) -> np.ndarray:
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for i in range(len(parents)):
+        j, d = i, 0
+        while parents[j] >= 0:
+            j = parents[j]
+            d += 1
+        depth[i] = d
+    return np.argsort(depth, kind="stable")
+
+
+def build_armature(context, skeleton: Skeleton, name: str, *, collection=None, report=print):
+    """A new armature object whose bones are ``skeleton`` at rest (Blender space).
+
+    Heads are the rest joint positions; tails follow Blender's BVH importer (the only
+    child's head, the mean of several children, the End Site, or a short stub), so the
+    rig looks the same as one ``import_anim.bvh`` makes.  Returns ``(object, Rig)``.
+    """
+    heads = skeleton.rest_positions()
+    J = len(skeleton)
+    parents = skeleton.parents
+    tails = np.empty_like(heads)
+    children = [[] for _ in range(J)]
+    for j in range(1, J):
+        children[parents[j]].append(j)
+    lengths = []
+    for j in range(J):
+        if not np.isnan(skeleton.end_sites[j]).any():
+            tails[j] = heads[j] + skeleton.end_sites[j]
+        elif len(children[j]) == 1:
+            tails[j] = heads[children[j][0]]
+        elif children[j]:
+            tails[j] = heads[children[j]].mean(axis=0)
+        else:
+            tails[j] = heads[j]
+        length = np.linalg.norm(tails[j] - heads[j])
+        if length > 1e-9:
+            lengths.append(length)
+    avg = float(np.mean(lengths)) if lengths else 0.1
+    for j in range(J):
+        if np.linalg.norm(tails[j] - heads[j]) < 0.001 * max(avg, 1e-9) or np.linalg.norm(tails[j] - heads[j]) < 1e-6:
+            # Zero-length bones (CMU's hip connectors) get a stub along +Z, a short
+            # fraction of the average bone, so they are visible and have a frame.
+            tails[j] = heads[j] + np.array([0.0, 0.0, 0.25 * avg])
+
+    arm = bpy.data.armatures.new(name)
+    ob = bpy.data.objects.new(name, arm)
+    (collection or context.collection).objects.link(ob)
+    view_layer = context.view_layer
+    prev_active = view_layer.objects.active
+    prev_mode = context.mode
+    for o in context.selected_objects:
+        o.select_set(False)
+    ob.select_set(True)
+    view_layer.objects.active = ob
+    try:
+        if prev_mode != "OBJECT" and prev_active is not None:
+            bpy.ops.object.mode_set(mode="OBJECT")
+        bpy.ops.object.mode_set(mode="EDIT")
+        ebs = arm.edit_bones
+        made = []
+        for j in range(J):
+            eb = ebs.new(skeleton.names[j])
+            eb.head = heads[j]
+            eb.tail = tails[j]
+            eb.roll = 0.0
+            made.append(eb)
+        for j in range(1, J):
+            eb = made[j]
+            eb.parent = made[parents[j]]
+            if (not skeleton.position_channels[j]) and np.allclose(tails[parents[j]], heads[j], atol=1e-9):
+                eb.use_connect = True
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    # Edit-bone names may have been changed by Blender (length limit): map back.
+    rig = rig_from_armature(ob)
+    if rig.skeleton.names != skeleton.names:
+        raise ValueError("bone names changed when building the armature (names longer than 63 bytes?)")
+    rig.skeleton = skeleton
+    return ob, rig
+
+
+# ------------------------------------------------------------------------------------
+# Actions, slots, channelbags, curves
+# ------------------------------------------------------------------------------------
+
+def ensure_channelbag(action, slot):
+    """The channelbag of ``slot`` in the action's first keyframe strip (made if needed).
+
+    Portable stand-in for 5.0's ``anim_utils.action_ensure_channelbag_for_slot``.
+    """
+    layer = action.layers[0] if action.layers else action.layers.new("Layer")
+    strip = layer.strips[0] if layer.strips else layer.strips.new(type="KEYFRAME")
+    return strip.channelbag(slot, ensure=True)
+
+
+def channelbag_for(action, slot):
+    for layer in action.layers:
+        for strip in layer.strips:
+            cb = strip.channelbag(slot)
+            if cb is not None:
+                return cb
+    return None
+
+
+def new_action(name: str, slot_name: str, *, owned=True):
+    """A new empty slotted action with one OBJECT slot; returns ``(action, slot, channelbag)``."""
+    action = bpy.data.actions.new(name)
+    slot = action.slots.new(id_type="OBJECT", name=slot_name)
+    cb = ensure_channelbag(action, slot)
+    if owned:
+        action[OWNER_KEY] = OWNER_VALUE
+    return action, slot, cb
+
+
+def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, groups=None) -> None:
+    """Write keys for many F-curves at once.
+
+    ``curves`` is a list of ``(data_path, index)``, ``values (K, C)`` one column per
+    curve, ``frames (K,)`` the key times; ``groups`` an optional group name per curve.
+    Keys are LINEAR, written with ``keyframe_points.add`` + ``foreach_set``.
+    """
+    frames = np.asarray(frames, dtype=np.float32)
+    K = len(frames)
+    co = np.empty((K, 2), dtype=np.float32)
+    co[:, 0] = frames
+    interp = np.full(K, LINEAR, dtype=np.int32)
+    values = np.asarray(values, dtype=np.float32)
+    group_cache = {}
+    for c, (path, index) in enumerate(curves):
+        fc = channelbag.fcurves.new(path, index=index)
+        if groups is not None and groups[c]:
+            g = group_cache.get(groups[c])
+            if g is None:
+                g = channelbag.groups.get(groups[c]) or channelbag.groups.new(groups[c])
+                group_cache[groups[c]] = g
+            fc.group = g
+        kp = fc.keyframe_points
+        kp.add(K)
+        co[:, 1] = values[:, c]
+        kp.foreach_set("co", co.ravel())
+        kp.foreach_set("interpolation", interp)
+        fc.update()
+
+
+def _bone_path(name: str, prop: str) -> str:
+    return 'pose.bones["%s"].%s' % (bpy.utils.escape_identifier(name), prop)
+
+
+def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rotation_mode="QUATERNION"):
+    """Convert a core Motion on ``rig.skeleton`` into pose-bone channel arrays.
+
+    Returns ``(curves, values, groups)`` ready for :func:`write_curves`: quaternion
+    (or Euler, see ``rotation_mode``) curves for ``joints`` (default all) and location
+    curves for ``locations`` (default the joints with position channels).
+    ``rotation_mode`` is "QUATERNION" or a dict joint -> Blender Euler mode.
+    """
+    skel = rig.skeleton
+    J = len(skel)
+    joints = range(J) if joints is None else joints
+    if locations is None:
+        locations = [j for j in range(J) if skel.position_channels[j]]
+    B = rig.rest_q
+    Binv = quat.conjugate(B)
+    basis = quat.mul(quat.mul(Binv[None], motion.rotations), B[None])
+    curves, cols, groups = [], [], []
+    for j in locations:
+        name = skel.names[j]
+        loc = quat.rotate(Binv[j], motion.translations[:, j] - skel.offsets[j])
+        path = _bone_path(name, "location")
+        for i in range(3):
+            curves.append((path, i))
+            cols.append(loc[:, i])
+            groups.append(name)
+    if rotation_mode == "QUATERNION":
+        # Keep each bone's quaternion track continuous (no sign flips between frames),
+        # so interpolating between keys never takes the long way round.
+        basis = _continuous(basis)
+        for j in joints:
+            name = skel.names[j]
+            path = _bone_path(name, "rotation_quaternion")
+            for i in range(4):
+                curves.append((path, i))
+                cols.append(basis[:, j, i])
+                groups.append(name)
+    else:
+        for j in joints:
+            name = skel.names[j]
+            mode = rotation_mode[j]
+            eul = euler_xyz(basis[:, j], mode)
+            path = _bone_path(name, "rotation_euler")
+            for i in range(3):
+                curves.append((path, i))
+                cols.append(eul[:, i])
+                groups.append(name)
+    values = np.stack(cols, axis=1) if cols else np.zeros((motion.num_frames, 0))
+    return curves, values, groups
+
+
+def _continuous(q: np.ndarray) -> np.ndarray:
+    """Flip quaternion signs along frames so consecutive keys are on the same hemisphere."""
+    q = q.copy()
+    d = np.sum(q[1:] * q[:-1], axis=-1)
+    flips = np.cumsum(d < 0.0, axis=0) % 2 == 1
+    q[1:][flips] *= -1.0
+    return q
+
+
+def euler_xyz(q: np.ndarray, mode: str) -> np.ndarray:
+    """Blender ``rotation_euler`` values (x, y, z) for rotation mode ``mode``, continuous.
+
+    Blender's mode "ABC" applies A first, i.e. ``R = R_C R_B R_A``; the core's order
+    string is the reverse.  Angles are unwrapped along frames, and where the other
+    Euler solution is closer to the previous frame it is taken (as Blender's
+    ``to_euler(mode, compat)`` does), so keys interpolate without flips.
+    """
+    order = mode[::-1]
+    ang = quat.to_euler(q, order)                      # in `order` axis order
+    alt = np.stack((ang[:, 0] + np.pi, np.pi - ang[:, 1], ang[:, 2] + np.pi), axis=1)
+    ang = _compat_sequence(ang, alt)
+    out = np.empty_like(ang)
+    for i, axis in enumerate(order):
+        out[:, "XYZ".index(axis)] = ang[:, i]
+    return out
+
+
+def _wrap_near(a: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    return a - 2.0 * np.pi * np.round((a - ref) / (2.0 * np.pi))
+
+
+def _compat_sequence(ang: np.ndarray, alt: np.ndarray) -> np.ndarray:
+    """Choose per frame between two Euler solutions and unwrap, for continuity."""
+    F = len(ang)
+    if F == 0:
+        return ang
+    a = np.unwrap(ang, axis=0)
+    jumps = np.abs(np.diff(a, axis=0)).max(axis=1) if F > 1 else np.zeros(0)
+    if not np.any(jumps > 1.0):
+        return a
+    # Rare (a middle angle passing +-90 degrees): resolve sequentially from there on.
+    out = a.copy()
+    start = int(np.argmax(jumps > 1.0)) + 1
+    prev = out[start - 1]
+    for f in range(start, F):
+        c1 = _wrap_near(ang[f], prev)
+        c2 = _wrap_near(alt[f], prev)
+        prev = c1 if np.abs(c1 - prev).sum() <= np.abs(c2 - prev).sum() else c2
+        out[f] = prev
+    return out
+
+
+def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start: int = 1,
+                 frame_times=None, rotation_mode="QUATERNION", assign=True, owned=True,
+                 joints=None, locations=None):
+    """Write ``motion`` (on ``rig.skeleton``, in the rig's space) as a new slotted action.
+
+    Keys at ``frame_start + i`` (or at ``frame_times``), one per motion frame.  The
+    pose bones' rotation modes are set to match.  ``assign`` makes it the object's
+    active action in a slot named after the object.  Returns ``(action, slot)``.
+    """
+    if not motion.skeleton.same_structure(rig.skeleton):
+        raise ValueError("the motion's skeleton does not match the armature")
+    curves, values, groups = pose_channels(motion, rig, joints=joints, locations=locations,
+                                           rotation_mode=rotation_mode)
+    action, slot, cb = new_action(action_name, ob.name, owned=owned)
+    frames = (np.arange(motion.num_frames, dtype=float) + frame_start) if frame_times is None else frame_times
+    write_curves(cb, curves, frames, values, groups=groups)
+    pbs = ob.pose.bones
+    for j in (range(len(rig.skeleton)) if joints is None else joints):
+        mode = "QUATERNION" if rotation_mode == "QUATERNION" else rotation_mode[j]
+        pb = pbs[rig.skeleton.names[j]]
+        if pb.rotation_mode != mode:
+            pb.rotation_mode = mode
+    if assign:
+        ad = ob.animation_data or ob.animation_data_create()
+        ad.action = action
+        ad.action_slot = slot
+    return action, slot
+
+
+def remove_action(action) -> None:
+    bpy.data.actions.remove(action)
+
+
+# ------------------------------------------------------------------------------------
+# Reading animation back
+# ------------------------------------------------------------------------------------
+
+def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None, fps=None) -> Motion:
+    """Read an armature's animation (an action and slot) back into a core Motion.
+
+    Defaults to the object's active action and slot.  Samples every integer frame in
+    ``frame_range`` (default the action's keyed range); curves keyed once per frame
+    are read directly, anything else is evaluated.  Constraints, drivers and the NLA
+    are not applied: this is the action's own data.
+    """
+    rig = rig or rig_from_armature(ob)
+    ad = ob.animation_data
+    if action is None:
+        if ad is None or ad.action is None:
+            raise ValueError(f"{ob.name!r} has no active action")
+        action = ad.action
+        slot = ad.action_slot if slot is None else slot
+    if slot is None:
+        slot = action.slots[0] if len(action.slots) else None
+    cb = channelbag_for(action, slot) if slot is not None else None
+    fcurves = list(cb.fcurves) if cb is not None else []
+    if frame_range is None:
+        lo, hi = action.frame_range
+        frame_range = (int(round(lo)), int(round(hi)))
+    f0, f1 = frame_range
+    frames = np.arange(f0, f1 + 1, dtype=float)
+    F = len(frames)
+    skel = rig.skeleton
+    J = len(skel)
+    index = {n: j for j, n in enumerate(skel.names)}
+    quat_basis = np.zeros((F, J, 4))
+    quat_basis[..., 0] = 1.0
+    euler = {}
+    loc = np.zeros((F, J, 3))
+    has_loc = np.zeros(J, dtype=bool)
+    for fc in fcurves:
+        path = fc.data_path
+        if not path.startswith('pose.bones["'):
+            continue
+        name, _, prop = path[len('pose.bones["'):].partition('"].')
+        name = name.replace('\\"', '"').replace("\\\\", "\\")
+        j = index.get(name)
+        if j is None:
+            continue
+        vals = _sample_curve(fc, frames)
+        if prop == "rotation_quaternion":
+            quat_basis[:, j, fc.array_index] = vals
+        elif prop == "rotation_euler":
+            euler.setdefault(j, np.zeros((F, 3)))[:, fc.array_index] = vals
+        elif prop == "location":
+            loc[:, j, fc.array_index] = vals
+            has_loc[j] = True
+    pbs = ob.pose.bones
+    for j, e in euler.items():
+        mode = pbs[skel.names[j]].rotation_mode
+        if mode in ("QUATERNION", "AXIS_ANGLE"):
+            mode = "XYZ"
+        order = mode[::-1]
+        quat_basis[:, j] = quat.from_euler(e[:, ["XYZ".index(a) for a in order]], order)
+    quat_basis = quat.normalize(quat_basis)
+    B = rig.rest_q
+    rotations = quat.mul(quat.mul(B[None], quat_basis), quat.conjugate(B)[None])
+    translations = np.broadcast_to(skel.offsets, (F, J, 3)).copy()
+    translations[:, has_loc] += quat.rotate(B[None, has_loc], loc[:, has_loc])
+    if fps is None:
+        r = bpy.context.scene.render
+        fps = r.fps / r.fps_base
+    return Motion(skel, translations, quat.normalize(rotations), fps=fps, up=rig.up, unit=rig.unit,
+                  forward="-Y", name=action.name)
+
+
+def _sample_curve(fc, frames: np.ndarray) -> np.ndarray:
+    kp = fc.keyframe_points
+    n = len(kp)
+    if n == 0:
+        return np.zeros(len(frames))
+    co = np.empty(2 * n, dtype=np.float32)
+    kp.foreach_get("co", co)
+    co = co.reshape(n, 2).astype(float)
+    if n >= len(frames) and not fc.modifiers:
+        # Keyed on every frame (what PainAnim and io_anim_bvh write): read the values.
+        idx = np.searchsorted(co[:, 0], frames - 1e-4)
+        idx = np.minimum(idx, n - 1)
+        if np.all(np.abs(co[idx, 0] - frames) < 1e-4):
+            return co[idx, 1]
+    return np.array([fc.evaluate(float(f)) for f in frames])
+
+
+# ------------------------------------------------------------------------------------
+# Evaluated poses (for checks and tests)
+# ------------------------------------------------------------------------------------
+
+def evaluated_heads(context, ob, frames) -> np.ndarray:
+    """World positions ``(F, J, 3)`` of the bone heads as Blender evaluates them.
+
+    Goes through the depsgraph frame by frame (``scene.frame_set``), so the NLA,
+    constraints and drivers all apply.  Bone order is the armature's.
+    """
+    scene = context.scene
+    frame_orig = scene.frame_current
+    pbs = ob.pose.bones
+    n = len(pbs)
+    out = np.empty((len(frames), n, 3))
+    buf = np.empty(n * 3, dtype=np.float32)
+    try:
+        for i, f in enumerate(frames):
+            scene.frame_set(int(f))
+            pbs.foreach_get("head", buf)
+            mw = np.array(ob.matrix_world)
+            h = buf.reshape(n, 3).astype(float)
+            out[i] = h @ mw[:3, :3].T + mw[:3, 3]
+    finally:
+        scene.frame_set(frame_orig)
+    return out

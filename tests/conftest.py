@@ -1,0 +1,97 @@
+"""Shared fixtures.
+
+Core tests (numpy only) need nothing from here.  Blender tests ask for the ``bl``
+fixture: it imports the PyPI ``bpy`` module with a throw-away user directory (never
+the user's real config), enables the extension from a temporary extension repository
+that links to this checkout, and resets to an empty file before each test.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+MOCAP = SHARED / "mocap"
+SAMPLES = REPO / "sample_bvh"
+
+# Must be set before bpy is first imported anywhere in this process.
+_USER_DIR = tempfile.mkdtemp(prefix="painanim_user_")
+os.environ["BLENDER_USER_RESOURCES"] = _USER_DIR
+
+# The core is importable as the plain package ``painanim`` from the repo root.
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+REPO_MODULE = "painanim_dev"
+ADDON_MODULE = f"bl_ext.{REPO_MODULE}.painanim"
+
+
+def all_bvh_files():
+    files = sorted(MOCAP.glob("*/*.bvh")) + sorted(SAMPLES.glob("*.bvh"))
+    assert files, f"no BVH files found under {MOCAP} or {SAMPLES}"
+    return files
+
+
+def mocap(rel: str) -> Path:
+    p = MOCAP / rel
+    assert p.exists(), f"missing shared clip {p}"
+    return p
+
+
+class _Blender:
+    """What the ``bl`` fixture hands a test: bpy, the enabled add-on module, helpers."""
+
+    def __init__(self, bpy, module):
+        self.bpy = bpy
+        self.module = module
+        self.module_name = ADDON_MODULE
+
+    def sub(self, name):
+        """A submodule of the enabled extension, e.g. ``bl.sub("operators.scene")``."""
+        import importlib
+
+        return importlib.import_module(f"{ADDON_MODULE}.{name}")
+
+
+def _raise(exc):
+    raise exc
+
+
+@pytest.fixture(scope="session")
+def _blender_session():
+    import addon_utils
+    import bpy
+
+    repo_parent = Path(tempfile.mkdtemp(prefix="painanim_repo_"))
+    (repo_parent / "painanim").symlink_to(REPO, target_is_directory=True)
+    repo = bpy.context.preferences.extensions.repos.new(
+        name=REPO_MODULE, module=REPO_MODULE, custom_directory=str(repo_parent), source="USER")
+    mod = addon_utils.enable(ADDON_MODULE, default_set=True, handle_error=_raise)
+    assert mod is not None, "the extension did not enable"
+    yield _Blender(bpy, mod)
+    # Unregister before exit: bpy 4.5 hangs at exit with classes still registered.
+    addon_utils.disable(ADDON_MODULE, default_set=True, handle_error=_raise)
+    if hasattr(bpy.types, "PAINANIM_PT_main"):
+        # read_homefile can drop the add-on from the preferences' list while its
+        # classes stay registered; unregister them directly then.
+        mod.unregister()
+    bpy.context.preferences.extensions.repos.remove(repo)
+    shutil.rmtree(repo_parent, ignore_errors=True)
+
+
+@pytest.fixture
+def bl(_blender_session):
+    bpy = _blender_session.bpy
+    bpy.ops.wm.read_homefile(use_empty=True)
+    return _blender_session
+
+
+def pytest_sessionfinish(session, exitstatus):
+    shutil.rmtree(_USER_DIR, ignore_errors=True)
