@@ -313,29 +313,28 @@ def euler_xyz(q: np.ndarray, mode: str) -> np.ndarray:
     return out
 
 
-def _wrap_near(a: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    return a - 2.0 * np.pi * np.round((a - ref) / (2.0 * np.pi))
+def _wrapped(d: np.ndarray) -> np.ndarray:
+    """Angle differences wrapped into [-pi, pi)."""
+    return (d + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def _compat_sequence(ang: np.ndarray, alt: np.ndarray) -> np.ndarray:
-    """Choose per frame between two Euler solutions and unwrap, for continuity."""
-    F = len(ang)
-    if F == 0:
+    """Choose per frame between the two Euler solutions, then unwrap, for continuity.
+
+    Vectorised: staying with the same solution or switching to the other is decided
+    per frame by which is nearer (angles compared modulo 2 pi); the running parity of
+    switches says which solution each frame uses.  Frame 0 takes the solution nearer
+    to zero, as Blender's compat conversion starting from (0, 0, 0) does.
+    """
+    if len(ang) == 0:
         return ang
-    a = np.unwrap(ang, axis=0)
-    jumps = np.abs(np.diff(a, axis=0)).max(axis=1) if F > 1 else np.zeros(0)
-    if not np.any(jumps > 1.0):
-        return a
-    # Rare (a middle angle passing +-90 degrees): resolve sequentially from there on.
-    out = a.copy()
-    start = int(np.argmax(jumps > 1.0)) + 1
-    prev = out[start - 1]
-    for f in range(start, F):
-        c1 = _wrap_near(ang[f], prev)
-        c2 = _wrap_near(alt[f], prev)
-        prev = c1 if np.abs(c1 - prev).sum() <= np.abs(c2 - prev).sum() else c2
-        out[f] = prev
-    return out
+    stay = np.abs(_wrapped(ang[1:] - ang[:-1])).sum(axis=1)
+    switch = np.abs(_wrapped(alt[1:] - ang[:-1])).sum(axis=1)
+    first = np.abs(_wrapped(alt[0])).sum() < np.abs(_wrapped(ang[0])).sum()
+    use_alt = np.concatenate(([first], switch < stay))
+    use_alt = np.cumsum(use_alt) % 2 == 1
+    chosen = np.where(use_alt[:, None], alt, ang)
+    return np.unwrap(chosen, axis=0)
 
 
 def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start: int = 1,

@@ -262,11 +262,14 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
     n_frames = len(keep)
     if n_frames == 0:
         raise BvhError(path, lines.nraw + 1, "expected at least one frame of motion data, found none")
-    body = " ".join(raw[i] for i in keep)
+    body = "\n".join(raw[i] for i in keep)
     values = None
     try:
-        values = np.array(body.split(), dtype=float)
-    except ValueError:
+        with warnings.catch_warnings():
+            # numpy 1.x only warns (and stops early) on a token it cannot read.
+            warnings.simplefilter("error", DeprecationWarning)
+            values = np.fromstring(body, dtype=float, sep=" ")
+    except (ValueError, DeprecationWarning):
         pass
     if values is None or values.size != n_frames * column or not np.isfinite(values).all():
         # Slow path only to say which line is wrong.

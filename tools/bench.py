@@ -1,0 +1,152 @@
+"""`make bench`: PainAnim's speed, measured side by side with Blender's own tools.
+
+Prints ratios measured in this run on this machine (no stored numbers):
+  1. BVH import (parse + armature + action) of a 10,000-frame, 31-joint clip built by
+     repeating the motion lines of the real CMU walk, vs ``bpy.ops.import_anim.bvh``;
+     the two armatures' evaluated poses are compared too.  Target: >= 10x.
+  2. Writing 10,000 frames x 31 bones (quaternions + root location) with our bulk
+     writer vs one ``keyframe_insert`` per bone and frame.  The per-key baseline is
+     timed on a 500-frame prefix and scaled linearly to 10,000 frames, which flatters
+     it (it grows faster than linearly).  Target: >= 50x.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import blender_env  # noqa: F401  (sets up the throw-away user dir before bpy)
+
+import numpy as np
+
+REPO = blender_env.REPO
+WALK = REPO / "sample_bvh" / "walk_cmu_131_01.bvh"
+
+
+def long_bvh(path: Path, frames: int) -> Path:
+    text = WALK.read_text()
+    head, _, body = text.partition("MOTION")
+    lines = [ln for ln in body.splitlines()[3:] if ln.strip()]
+    reps = (frames + len(lines) - 1) // len(lines)
+    data = (lines * reps)[:frames]
+    out = path / f"long_{frames}.bvh"
+    out.write_text(head + "MOTION\nFrames: %d\nFrame Time: 0.0083333\n" % frames + "\n".join(data) + "\n")
+    return out
+
+
+def best_of(fn, n=3):
+    best = None
+    result = None
+    for _ in range(n):
+        t = time.perf_counter()
+        result = fn()
+        dt = time.perf_counter() - t
+        best = dt if best is None else min(best, dt)
+    return best, result
+
+
+def row(name, ours, theirs, target):
+    ratio = theirs / ours
+    status = "ok" if ratio >= target else "BELOW TARGET"
+    print(f"{name:<48} ours {ours:8.3f} s   blender {theirs:9.3f} s   ratio {ratio:7.1f}x  (target {target}x: {status})")
+    return ratio >= target
+
+
+def bench_import(tmp: Path) -> bool:
+    import bpy
+
+    scene = blender_env.sub("operators.scene")
+    path = long_bvh(tmp, 10_000)
+
+    def ours():
+        bpy.ops.wm.read_homefile(use_empty=True)
+        bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0)
+        return bpy.context.view_layer.objects.active
+
+    def theirs():
+        bpy.ops.wm.read_homefile(use_empty=True)
+        bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
+        return bpy.context.view_layer.objects.active
+
+    t_ours, _ = best_of(ours)
+    t_theirs, _ = best_of(theirs, 2)
+    # Same poses: both into one scene, compared on every 500th frame.
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
+    ref = bpy.context.view_layer.objects.active
+    bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0)
+    mine = bpy.context.view_layer.objects.active
+    frames = list(range(1, 10_001, 500))
+    a = scene.evaluated_heads(bpy.context, ref, frames)
+    b = scene.evaluated_heads(bpy.context, mine, frames)
+    order = [mine.pose.bones.find(pb.name) for pb in ref.pose.bones]
+    err = float(np.abs(a - b[:, order]).max())
+    print(f"  same poses: max bone-head difference {err:.2e} (file units)")
+    return row("import 10,000 frames x 31 joints", t_ours, t_theirs, 10) and err < 1e-3
+
+
+def bench_bake() -> bool:
+    import bpy
+    from painanim import bvh, space
+
+    scene = blender_env.sub("operators.scene")
+    m = space.to_blender(bvh.read(WALK))
+    reps = -(-10_000 // m.num_frames)
+    m = m.replace(translations=np.concatenate([m.translations] * reps)[:10_000],
+                  rotations=np.concatenate([m.rotations] * reps)[:10_000])
+    bpy.ops.wm.read_homefile(use_empty=True)
+    ob, rig = scene.build_armature(bpy.context, m.skeleton, "Bench")
+
+    def ours():
+        act, _ = scene.write_motion(ob, m, rig, action_name="bench", rotation_mode="QUATERNION")
+        return act
+
+    t_ours, _ = best_of(ours)
+    n_prefix = 500
+    pbs = [ob.pose.bones[n] for n in m.skeleton.names]
+    B = rig.rest_q
+    from painanim import quat
+    basis = quat.mul(quat.mul(quat.conjugate(B)[None], m.rotations[:n_prefix]), B[None])
+    root_loc = quat.rotate(quat.conjugate(B[0]), m.translations[:n_prefix, 0] - m.skeleton.offsets[0])
+    ob.animation_data_clear()
+
+    def theirs():
+        for f in range(n_prefix):
+            for j, pb in enumerate(pbs):
+                pb.rotation_quaternion = basis[f, j]
+                pb.keyframe_insert("rotation_quaternion", frame=f + 1)
+            pbs[0].location = root_loc[f]
+            pbs[0].keyframe_insert("location", frame=f + 1)
+
+    t = time.perf_counter()
+    theirs()
+    t_theirs = (time.perf_counter() - t) * (10_000 / n_prefix)
+    return row("bake 10,000 frames x 31 bones", t_ours, t_theirs, 50)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.parse_args(argv)
+    import bpy
+
+    blender_env.enable()
+    print(f"PainAnim bench on bpy {bpy.app.version_string}, numpy {np.__version__}")
+    ok = True
+    with tempfile.TemporaryDirectory() as tmp:
+        ok &= bench_import(Path(tmp))
+    ok &= bench_bake()
+    for extra in ("bench_core", "bench_workflow"):
+        try:
+            mod = __import__(extra)
+        except ImportError:
+            continue
+        ok &= bool(mod.run())
+    print("all targets met" if ok else "SOME TARGETS MISSED")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

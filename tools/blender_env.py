@@ -1,0 +1,70 @@
+"""Enable the PainAnim extension from this checkout in a throw-away Blender user directory.
+
+For scripts run with the PyPI ``bpy`` module (demo, bench, batch): import this module
+before anything imports ``bpy``; ``enable()`` returns the extension's module name.  The
+user's real Blender configuration is never read or written.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+REPO_MODULE = "painanim_checkout"
+MODULE = f"bl_ext.{REPO_MODULE}.painanim"
+
+_user_dir = tempfile.mkdtemp(prefix="painanim_user_")
+os.environ.setdefault("BLENDER_USER_RESOURCES", _user_dir)
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+_state = {}
+
+
+def _raise(exc):
+    raise exc
+
+
+def enable() -> str:
+    """Enable the extension (once per process) and return its module name."""
+    if "module" in _state:
+        return MODULE
+    import addon_utils
+    import bpy
+
+    parent = Path(tempfile.mkdtemp(prefix="painanim_repo_"))
+    (parent / "painanim").symlink_to(REPO, target_is_directory=True)
+    bpy.context.preferences.extensions.repos.new(name=REPO_MODULE, module=REPO_MODULE,
+                                                 custom_directory=str(parent), source="USER")
+    _state["module"] = addon_utils.enable(MODULE, default_set=True, handle_error=_raise)
+    _state["parent"] = parent
+    atexit.register(disable)
+    return MODULE
+
+
+def disable() -> None:
+    """Unregister (bpy 4.5 hangs at exit while classes are registered) and clean up."""
+    mod = _state.pop("module", None)
+    if mod is None:
+        return
+    import addon_utils
+    import bpy
+
+    addon_utils.disable(MODULE, default_set=True)
+    if hasattr(bpy.types, "PAINANIM_PT_main"):
+        mod.unregister()
+    shutil.rmtree(_state.pop("parent", ""), ignore_errors=True)
+    shutil.rmtree(_user_dir, ignore_errors=True)
+
+
+def sub(name: str):
+    """A submodule of the enabled extension, e.g. ``sub("operators.scene")``."""
+    import importlib
+
+    enable()
+    return importlib.import_module(f"{MODULE}.{name}")
