@@ -50,13 +50,18 @@ def read_blender_motion(filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y
 
 def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", frame_start=1,
          fps_mode="KEEP", action_name="", rotation_mode="NATIVE", update_scene_range=True,
-         report=print):
-    """Import ``filepath`` as a new armature; returns ``(object, action)``.
+         target=None, roles=None, report=print):
+    """Import ``filepath``; returns ``(object, action)``.
 
-    ``scale`` is "AUTO" or metres per file unit; ``fps_mode`` one of FPS_MODES;
-    ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as Blender's
-    importer) or "QUATERNION".  Raises ``painanim.bvh.BvhError`` for a malformed file,
-    before anything in the scene changes.
+    Without ``target`` a new armature is built from the file.  With ``target`` (an
+    armature object) the clip is put on it as a new slotted action: bones matched by
+    exact name first, then by bone role (``roles`` overrides single roles of the
+    file's skeleton), retargeted so each bone follows the source's orientation change;
+    unmatched bones are reported, never fatal; the armature's rest pose, actions and
+    NLA are not touched.  ``scale`` is "AUTO" or metres per file unit; ``fps_mode``
+    one of FPS_MODES; ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as
+    Blender's importer) or "QUATERNION".  Raises ``painanim.bvh.BvhError`` for a
+    malformed file, before anything in the scene changes.
     """
     motion, factor, unit = read_blender_motion(filepath, scale=scale, axis_forward=axis_forward,
                                                axis_up=axis_up, report=report)
@@ -64,6 +69,10 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     if fps_mode == "RESAMPLE":
         motion = resample.resample(motion, scene_fps(sc))
     name = bpy.path.display_name_from_filepath(os.fspath(filepath))
+    if target is not None:
+        return _load_onto(context, target, motion, name, filepath, frame_start=frame_start,
+                          action_name=action_name, fps_mode=fps_mode, roles=roles,
+                          update_scene_range=update_scene_range, report=report)
     created_ob = created_arm = created_action = None
     old_fps = (sc.render.fps, sc.render.fps_base)
     old_range = (sc.frame_start, sc.frame_end)
@@ -94,8 +103,31 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
         sc.render.fps, sc.render.fps_base = old_fps
         sc.frame_start, sc.frame_end = old_range
         raise
-    for w in motion.warnings:
-        pass  # already reported while parsing
     report({"INFO"}, f"Imported {name}: {len(motion.skeleton)} bones, {motion.num_frames} frames "
                      f"at {motion.fps:.4g} fps, scale {factor:.4g} ({unit})")
+    return ob, action
+
+
+def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name, fps_mode, roles,
+               update_scene_range, report):
+    from ..painanim import retarget
+
+    if ob.type != "ARMATURE":
+        raise ValueError(f"{ob.name!r} is not an armature")
+    rig = scene.rig_from_armature(ob)
+    on_rig = retarget.retarget(motion, rig.skeleton, source_roles=roles, target_up=rig.up, target_unit=rig.unit)
+    info = getattr(on_rig, "retarget_info", None) or {}
+    unmatched = info.get("unmatched_target") or []
+    sc = context.scene
+    action, _slot = scene.write_motion(ob, on_rig, rig, action_name=action_name or name, frame_start=frame_start,
+                                       rotation_mode="KEEP", assign=False, owned=False)
+    action["painanim_source"] = os.path.basename(os.fspath(filepath))
+    if fps_mode == "SET_SCENE":
+        set_scene_fps(sc, motion.fps)
+    if update_scene_range:
+        sc.frame_end = max(sc.frame_end, frame_start + on_rig.num_frames - 1)
+    if unmatched:
+        report({"WARNING"}, f"{len(unmatched)} bones of {ob.name} have no match in {name} and keep their rest "
+                            f"pose: {', '.join(unmatched[:12])}{' ...' if len(unmatched) > 12 else ''}")
+    report({"INFO"}, f"Imported {name} onto {ob.name}: {on_rig.num_frames} frames as action {action.name}")
     return ob, action

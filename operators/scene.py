@@ -242,7 +242,8 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
     Returns ``(curves, values, groups)`` ready for :func:`write_curves`: quaternion
     (or Euler, see ``rotation_mode``) curves for ``joints`` (default all) and location
     curves for ``locations`` (default the joints with position channels).
-    ``rotation_mode`` is "QUATERNION" or a dict joint -> Blender Euler mode.
+    ``rotation_mode`` is one Blender rotation mode for all joints or a list of one
+    per joint ("QUATERNION", "AXIS_ANGLE" or an Euler mode such as "ZXY").
     """
     skel = rig.skeleton
     J = len(skel)
@@ -261,27 +262,27 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
             curves.append((path, i))
             cols.append(loc[:, i])
             groups.append(name)
-    if rotation_mode == "QUATERNION":
-        # Keep each bone's quaternion track continuous (no sign flips between frames),
-        # so interpolating between keys never takes the long way round.
-        basis = _continuous(basis)
-        for j in joints:
-            name = skel.names[j]
-            path = _bone_path(name, "rotation_quaternion")
-            for i in range(4):
-                curves.append((path, i))
-                cols.append(basis[:, j, i])
-                groups.append(name)
-    else:
-        for j in joints:
-            name = skel.names[j]
-            mode = rotation_mode[j]
-            eul = euler_xyz(basis[:, j], mode)
-            path = _bone_path(name, "rotation_euler")
-            for i in range(3):
-                curves.append((path, i))
-                cols.append(eul[:, i])
-                groups.append(name)
+    modes = [rotation_mode] * J if isinstance(rotation_mode, str) else list(rotation_mode)
+    # Keep each bone's quaternion track continuous (no sign flips between frames), so
+    # interpolating between keys never takes the long way round.
+    basis = _continuous(basis)
+    for j in joints:
+        name = skel.names[j]
+        mode = modes[j]
+        if mode == "QUATERNION":
+            path, vals = _bone_path(name, "rotation_quaternion"), basis[:, j]
+        elif mode == "AXIS_ANGLE":
+            ang = quat.angle(basis[:, j])
+            axis = basis[:, j, 1:] * np.sign(basis[:, j, :1])
+            n = np.linalg.norm(axis, axis=-1, keepdims=True)
+            axis = np.where(n > 1e-12, axis / np.maximum(n, 1e-12), [0.0, 1.0, 0.0])
+            path, vals = _bone_path(name, "rotation_axis_angle"), np.concatenate((ang[:, None], axis), axis=1)
+        else:
+            path, vals = _bone_path(name, "rotation_euler"), euler_xyz(basis[:, j], mode)
+        for i in range(vals.shape[1]):
+            curves.append((path, i))
+            cols.append(vals[:, i])
+            groups.append(name)
     values = np.stack(cols, axis=1) if cols else np.zeros((motion.num_frames, 0))
     return curves, values, groups
 
@@ -342,23 +343,29 @@ def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start:
                  joints=None, locations=None):
     """Write ``motion`` (on ``rig.skeleton``, in the rig's space) as a new slotted action.
 
-    Keys at ``frame_start + i`` (or at ``frame_times``), one per motion frame.  The
-    pose bones' rotation modes are set to match.  ``assign`` makes it the object's
+    Keys at ``frame_start + i`` (or at ``frame_times``), one per motion frame.
+    ``rotation_mode``: "KEEP" writes each bone in the rotation mode it has (for a
+    user's armature: nothing about its bones changes); otherwise the mode(s) to write,
+    and the pose bones' rotation modes are set to match (for armatures we built).  ``assign`` makes it the object's
     active action in a slot named after the object.  Returns ``(action, slot)``.
     """
     if not motion.skeleton.same_structure(rig.skeleton):
         raise ValueError("the motion's skeleton does not match the armature")
+    pbs = ob.pose.bones
+    keep = rotation_mode == "KEEP"
+    if keep:
+        rotation_mode = [pbs[n].rotation_mode for n in rig.skeleton.names]
     curves, values, groups = pose_channels(motion, rig, joints=joints, locations=locations,
                                            rotation_mode=rotation_mode)
     action, slot, cb = new_action(action_name, ob.name, owned=owned)
     frames = (np.arange(motion.num_frames, dtype=float) + frame_start) if frame_times is None else frame_times
     write_curves(cb, curves, frames, values, groups=groups)
-    pbs = ob.pose.bones
-    for j in (range(len(rig.skeleton)) if joints is None else joints):
-        mode = "QUATERNION" if rotation_mode == "QUATERNION" else rotation_mode[j]
-        pb = pbs[rig.skeleton.names[j]]
-        if pb.rotation_mode != mode:
-            pb.rotation_mode = mode
+    if not keep:
+        modes = [rotation_mode] * len(rig.skeleton) if isinstance(rotation_mode, str) else rotation_mode
+        for j in (range(len(rig.skeleton)) if joints is None else joints):
+            pb = pbs[rig.skeleton.names[j]]
+            if pb.rotation_mode != modes[j]:
+                pb.rotation_mode = modes[j]
     if assign:
         ad = ob.animation_data or ob.animation_data_create()
         ad.action = action
@@ -405,6 +412,7 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
     quat_basis = np.zeros((F, J, 4))
     quat_basis[..., 0] = 1.0
     euler = {}
+    axis_angle = {}
     loc = np.zeros((F, J, 3))
     has_loc = np.zeros(J, dtype=bool)
     for fc in fcurves:
@@ -421,6 +429,8 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
             quat_basis[:, j, fc.array_index] = vals
         elif prop == "rotation_euler":
             euler.setdefault(j, np.zeros((F, 3)))[:, fc.array_index] = vals
+        elif prop == "rotation_axis_angle":
+            axis_angle.setdefault(j, np.zeros((F, 4)))[:, fc.array_index] = vals
         elif prop == "location":
             loc[:, j, fc.array_index] = vals
             has_loc[j] = True
@@ -431,6 +441,8 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
             mode = "XYZ"
         order = mode[::-1]
         quat_basis[:, j] = quat.from_euler(e[:, ["XYZ".index(a) for a in order]], order)
+    for j, aa in axis_angle.items():
+        quat_basis[:, j] = quat.from_axis_angle(aa[:, 1:], aa[:, 0])
     quat_basis = quat.normalize(quat_basis)
     B = rig.rest_q
     rotations = quat.mul(quat.mul(B[None], quat_basis), quat.conjugate(B)[None])
@@ -486,3 +498,132 @@ def evaluated_heads(context, ob, frames) -> np.ndarray:
     finally:
         scene.frame_set(frame_orig)
     return out
+
+
+# ------------------------------------------------------------------------------------
+# NLA output PainAnim owns
+# ------------------------------------------------------------------------------------
+
+TRACK_PREFIX = "PainAnim: "
+SAVED_ACTION_KEY = "painanim_saved_action"
+SAVED_SLOT_KEY = "painanim_saved_slot"
+
+
+@dataclass
+class Layer:
+    """One NLA track to write: a stage's frames of a motion, on some bones.
+
+    ``first``/``last`` are motion frame indices (inclusive); ``joints`` the joints whose
+    rotations the strip keys (None: all) and ``locations`` those whose location it keys
+    (None: the joints with position channels).  ``hold`` keeps the strip's last pose
+    after its end (body stages stack in time, each above the previous one).
+    """
+
+    stage: str
+    motion: Motion
+    first: int
+    last: int
+    joints: list = None
+    locations: list = None
+    hold: bool = True
+
+
+def is_owned(idblock) -> bool:
+    return idblock is not None and idblock.get(OWNER_KEY) == OWNER_VALUE
+
+
+def owned_tracks(ob) -> list:
+    """PainAnim's NLA tracks on ``ob``: named "PainAnim: ..." and holding only our actions."""
+    ad = ob.animation_data
+    if ad is None:
+        return []
+    out = []
+    for t in ad.nla_tracks:
+        if t.name.startswith(TRACK_PREFIX) and len(t.strips) and all(is_owned(s.action) for s in t.strips):
+            out.append(t)
+    return out
+
+
+def clear_owned(ob) -> dict:
+    """Remove PainAnim's tracks on ``ob`` and the actions only they used.
+
+    Restores the active action that the bake set aside, if nothing else was assigned
+    since.  Returns counts ``{"tracks": n, "actions": m}``.  User data is never touched.
+    """
+    counts = clear_owned_tracks_only(ob)
+    ad = ob.animation_data
+    if ad is None:
+        return counts
+    saved = ob.get(SAVED_ACTION_KEY)
+    if saved is not None:
+        if ad.action is None and isinstance(saved, bpy.types.Action):
+            ad.action = saved
+            handle = ob.get(SAVED_SLOT_KEY)
+            for slot in saved.slots:
+                if slot.handle == handle:
+                    ad.action_slot = slot
+        del ob[SAVED_ACTION_KEY]
+        if SAVED_SLOT_KEY in ob:
+            del ob[SAVED_SLOT_KEY]
+    return counts
+
+
+def _set_aside_active_action(ob) -> None:
+    """The active action is evaluated on top of the NLA; park it (restored by clear)."""
+    ad = ob.animation_data
+    if ad.action is None:
+        return
+    if SAVED_ACTION_KEY not in ob:
+        ob[SAVED_ACTION_KEY] = ad.action
+        ob[SAVED_SLOT_KEY] = ad.action_slot.handle if ad.action_slot else -1
+    ad.action = None
+
+
+def write_layers(ob, rig: Rig, layers, *, frame_start: int = 1, action_prefix: str = "PainAnim") -> list:
+    """Write each :class:`Layer` as its own action, slot, NLA track and strip.
+
+    Tracks are stacked in the order given (first = bottom), named ``PainAnim: <stage>``;
+    each strip covers its stage's scene frames and evaluates with REPLACE.  Any previous
+    PainAnim tracks on ``ob`` are removed first.  Returns the new tracks.
+    """
+    ad = ob.animation_data or ob.animation_data_create()
+    clear_owned_tracks_only(ob)
+    _set_aside_active_action(ob)
+    tracks = []
+    prev = ad.nla_tracks[-1] if len(ad.nla_tracks) else None
+    for layer in layers:
+        sub = layer.motion.frames(layer.first, layer.last + 1)
+        f0 = frame_start + layer.first
+        action, slot = write_motion(ob, sub, rig, action_name=f"{action_prefix}: {layer.stage}", frame_start=f0,
+                                    rotation_mode="KEEP", assign=False, joints=layer.joints,
+                                    locations=layer.locations)
+        action["painanim_stage"] = layer.stage
+        track = ad.nla_tracks.new(prev=prev) if prev is not None else ad.nla_tracks.new()
+        track.name = TRACK_PREFIX + layer.stage
+        strip = track.strips.new(layer.stage, int(f0), action)
+        strip.action_slot = slot
+        strip.blend_type = "REPLACE"
+        strip.extrapolation = "HOLD_FORWARD" if layer.hold else "NOTHING"
+        strip.use_auto_blend = False
+        strip.blend_in = strip.blend_out = 0.0
+        tracks.append(track)
+        prev = track
+    return tracks
+
+
+def clear_owned_tracks_only(ob) -> dict:
+    """Remove PainAnim's tracks and the actions only they used; keep a set-aside action."""
+    counts = {"tracks": 0, "actions": 0}
+    ad = ob.animation_data
+    if ad is None:
+        return counts
+    actions = []
+    for t in owned_tracks(ob):
+        actions.extend(s.action for s in t.strips)
+        ad.nla_tracks.remove(t)
+        counts["tracks"] += 1
+    for act in {a.name: a for a in actions}.values():
+        if act.users == 0:
+            bpy.data.actions.remove(act)
+            counts["actions"] += 1
+    return counts

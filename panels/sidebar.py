@@ -1,24 +1,242 @@
-"""The "Pain" tab of the 3D View sidebar."""
+"""The "Pain" tab of the 3D View sidebar: every setting of the active armature, the
+operators, the last bake's stages and quality figures, and the per-stage tracks.
+
+UI only: it draws ``Object.painanim`` and calls operators; the work happens in
+``operators/``.
+"""
 
 import bpy
 
+from ..operators.scene import TRACK_PREFIX
 
-class PAINANIM_PT_main(bpy.types.Panel):
-    """PainAnim: import mocap and make it hurt"""
 
-    bl_label = "PainAnim"
-    bl_idname = "PAINANIM_PT_main"
+def _settings(context):
+    ob = context.active_object
+    if ob is None or ob.type != "ARMATURE":
+        return None, None
+    return ob, ob.painanim
+
+
+class _PainPanel:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Pain"
 
+
+class PAINANIM_PT_main(_PainPanel, bpy.types.Panel):
+    """PainAnim: import mocap and make it hurt"""
+
+    bl_label = "PainAnim"
+    bl_idname = "PAINANIM_PT_main"
+
     def draw(self, context):
         layout = self.layout
         col = layout.column(align=True)
+        col.operator("painanim.load_samples", text="Load Samples", icon="FILE_MOVIE")
         col.operator("painanim.import_bvh", text="Import BVH", icon="IMPORT")
+        ob, p = _settings(context)
+        if p is None:
+            layout.label(text="Select an armature to make it hurt", icon="INFO")
+            return
+        row = layout.row(align=True)
+        row.scale_y = 1.4
+        row.operator("painanim.bake_pain", text="Bake Pain", icon="RENDER_ANIMATION")
+        row.operator("painanim.clear_pain", text="", icon="TRASH")
 
 
-classes = (PAINANIM_PT_main,)
+class _SubPanel(_PainPanel):
+    bl_parent_id = "PAINANIM_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _settings(context)[1] is not None
+
+
+class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
+    bl_label = "Clips"
+    bl_idname = "PAINANIM_PT_clips"
+    bl_options = set()
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(p, "walk_action")
+        layout.prop(p, "reaction_action")
+        row = layout.row(heading="Reaction Range")
+        row.prop(p, "use_reaction_range", text="")
+        sub = row.row(align=True)
+        sub.active = p.use_reaction_range
+        sub.prop(p, "reaction_start", text="")
+        sub.prop(p, "reaction_end", text="")
+        layout.prop(p, "frame_start")
+
+
+class PAINANIM_PT_impact(_SubPanel, bpy.types.Panel):
+    bl_label = "Impact"
+    bl_idname = "PAINANIM_PT_impact"
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop_search(p, "impact_bone", ob.data, "bones")
+        layout.prop(p, "use_impact_point")
+        col = layout.column()
+        col.active = p.use_impact_point
+        col.prop(p, "impact_point")
+        layout.operator("painanim.set_impact_from_cursor", icon="PIVOT_CURSOR")
+        layout.prop(p, "hand")
+
+
+class PAINANIM_PT_timing(_SubPanel, bpy.types.Panel):
+    bl_label = "Pain and Timing"
+    bl_idname = "PAINANIM_PT_timing"
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        layout.use_property_split = True
+        col = layout.column(align=True)
+        col.prop(p, "pain_strength")
+        col.prop(p, "pain_decay")
+        col = layout.column(align=True)
+        col.prop(p, "theta_lower")
+        col.prop(p, "theta_upper")
+        row = layout.row(heading="Fixed Loop Time")
+        row.prop(p, "use_stationary_time", text="")
+        sub = row.row()
+        sub.active = p.use_stationary_time
+        sub.prop(p, "stationary_seconds", text="")
+        layout.prop(p, "approach_seconds")
+        layout.prop(p, "walk_restart_seconds")
+
+
+class PAINANIM_PT_blending(_SubPanel, bpy.types.Panel):
+    bl_label = "Blending"
+    bl_idname = "PAINANIM_PT_blending"
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(p, "blend_curve")
+        layout.prop(p, "blend_seconds")
+        layout.prop(p, "return_seconds")
+        layout.prop(p, "align")
+        col = layout.column(align=True)
+        col.operator("painanim.blend_clips", icon="IPO_EASE_IN_OUT")
+        col.operator("painanim.partial_blend", icon="GROUP_BONE")
+
+
+class PAINANIM_PT_hand(_SubPanel, bpy.types.Panel):
+    bl_label = "Hand"
+    bl_idname = "PAINANIM_PT_hand"
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(p, "hand_delay_seconds")
+        layout.prop(p, "hand_seconds")
+        layout.prop(p, "hand_curve")
+        layout.prop(p, "use_arc")
+        col = layout.column()
+        col.active = p.use_arc
+        col.prop(p, "arc")
+
+
+class PAINANIM_PT_loop(_SubPanel, bpy.types.Panel):
+    bl_label = "Hurt Loop"
+    bl_idname = "PAINANIM_PT_loop"
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        layout.use_property_split = True
+        row = layout.row(heading="Loop Range")
+        row.prop(p, "use_loop_range", text="")
+        sub = row.row(align=True)
+        sub.active = p.use_loop_range
+        sub.prop(p, "loop_start", text="")
+        sub.prop(p, "loop_end", text="")
+        for flag, name in (("use_loop_delta", "loop_delta"), ("use_loop_threshold", "loop_threshold")):
+            row = layout.row(heading=p.bl_rna.properties[name].name)
+            row.prop(p, flag, text="")
+            sub = row.row()
+            sub.active = getattr(p, flag)
+            sub.prop(p, name, text="")
+        layout.prop(p, "seed")
+        layout.operator("painanim.build_hurt_loop", icon="FILE_REFRESH")
+
+
+class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
+    bl_label = "Bake"
+    bl_idname = "PAINANIM_PT_bake"
+    bl_options = set()
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(p, "output_mode")
+        layout.operator("painanim.bake_pain", text="Bake Pain", icon="RENDER_ANIMATION")
+        if len(p.stages):
+            box = layout.box()
+            box.label(text="Stages", icon="SEQUENCE")
+            for st in p.stages:
+                row = box.row()
+                row.label(text=st.name.replace("_", " "))
+                row.label(text=f"{st.frame_start} - {st.frame_end}")
+        rep = p.report_dict()
+        if rep:
+            box = layout.box()
+            box.label(text="Last Bake", icon="INFO")
+            box.label(text=f"Palm to target: {rep.get('palm_error_max', 0.0) * 100:.2f} cm (held frames)")
+            box.label(text=f"Worst pop: {rep.get('worst_pop_ratio', 0.0):.2f}x the source clips")
+            box.label(text=f"Bone length drift: {rep.get('bone_length_error', 0.0):.1e} m")
+            loop = rep.get("loop", {})
+            box.label(text=f"Loop graph: {loop.get('nodes', 0)} nodes, {loop.get('edges', 0)} edges, "
+                           f"{loop.get('transitions_used', 0)} transitions")
+            box.label(text=f"Back to the walk: {rep.get('final_walk_error', 0.0):.1e} m")
+
+
+class PAINANIM_PT_tracks(_SubPanel, bpy.types.Panel):
+    bl_label = "Stage Tracks"
+    bl_idname = "PAINANIM_PT_tracks"
+    bl_parent_id = "PAINANIM_PT_bake"
+
+    @classmethod
+    def poll(cls, context):
+        ob, p = _settings(context)
+        return ob is not None and ob.animation_data is not None
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        tracks = [t for t in reversed(ob.animation_data.nla_tracks) if t.name.startswith(TRACK_PREFIX)]
+        if not tracks:
+            layout.label(text="No PainAnim tracks yet")
+            return
+        for t in tracks:
+            row = layout.row(align=True)
+            row.label(text=t.name[len(TRACK_PREFIX):].replace("_", " "))
+            row.prop(t, "mute", text="", emboss=False, icon="HIDE_ON" if t.mute else "HIDE_OFF")
+            row.prop(t, "is_solo", text="", emboss=False, icon="SOLO_ON" if t.is_solo else "SOLO_OFF")
+
+
+classes = (
+    PAINANIM_PT_main,
+    PAINANIM_PT_clips,
+    PAINANIM_PT_impact,
+    PAINANIM_PT_timing,
+    PAINANIM_PT_blending,
+    PAINANIM_PT_hand,
+    PAINANIM_PT_loop,
+    PAINANIM_PT_bake,
+    PAINANIM_PT_tracks,
+)
 
 
 def register():

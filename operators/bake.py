@@ -1,0 +1,153 @@
+"""Baking the pain timeline onto an armature (the worker behind ``painanim.bake_pain``
+and the batch command).
+
+Reads the walk and reaction actions back into core Motions on the armature's
+skeleton, runs ``painanim.pipeline.make_it_hurt`` and lays the result out as NLA
+tracks PainAnim owns, through :mod:`.scene`:
+
+* one track per body stage (``PainAnim: approach`` ... ``PainAnim: return``), stacked
+  bottom to top in time order, each strip holding its last pose forward so the next
+  stage's track takes over; the strips carry the timeline *before* the hand IK;
+* one ``PainAnim: hand`` track on top, keying only the arm joints the IK changed, over
+  the reach, hold and release.
+Muting a stage's track changes exactly that stage's frames; with every track on, the
+evaluated pose is ``make_it_hurt(...).motion``.  ``output="FLATTEN"`` bakes a single
+``PainAnim: pain`` track instead.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from ..painanim import pipeline
+from ..painanim.settings import PainSettings
+from . import scene
+
+HAND_TRACK = "hand"
+
+
+class BakeError(ValueError):
+    """A bake that cannot run, with a reason for people."""
+
+
+def _fps(context) -> float:
+    r = context.scene.render
+    return r.fps / r.fps_base
+
+
+def read_clip(ob, action, rig, context):
+    """An action on ``ob`` as a core Motion; its first frame and the Motion."""
+    if action is None:
+        raise BakeError("no action given")
+    lo, hi = action.frame_range
+    f0, f1 = int(round(lo)), int(round(hi))
+    if f1 <= f0:
+        raise BakeError(f"action {action.name!r} has fewer than two frames")
+    motion = scene.read_motion(ob, action, None, rig=rig, frame_range=(f0, f1), fps=_fps(context))
+    if not _animates(action, rig):
+        raise BakeError(f"action {action.name!r} does not animate the bones of {ob.name!r}; import it onto "
+                        f"this armature first (Import BVH with Target: Active Armature)")
+    return f0, motion
+
+
+def _animates(action, rig) -> bool:
+    names = set(rig.skeleton.names)
+    for slot in action.slots:
+        cb = scene.channelbag_for(action, slot)
+        if cb is None:
+            continue
+        for fc in cb.fcurves:
+            p = fc.data_path
+            if p.startswith('pose.bones["') and p[len('pose.bones["'):].split('"]')[0] in names:
+                return True
+    return False
+
+
+def layers_for(result, output: str = "NLA") -> list:
+    """The :class:`scene.Layer` list for a PainResult."""
+    if output == "FLATTEN":
+        return [scene.Layer("pain", result.motion, 0, result.motion.num_frames - 1)]
+    layers = []
+    for name, first, last in result.stages:
+        if name in pipeline.BODY_STAGES and last >= first:
+            layers.append(scene.Layer(name, result.base_motion, first, last))
+    hand = [st for st in result.stages if st[0] in pipeline.HAND_STAGES and st[2] >= st[1]]
+    if hand and result.hand_joints:
+        first = min(st[1] for st in hand)
+        last = max(st[2] for st in hand)
+        layers.append(scene.Layer(HAND_TRACK, result.motion, first, last, joints=list(result.hand_joints),
+                                  locations=[], hold=False))
+    return layers
+
+
+def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings = None, *,
+              output: str = "NLA", frame_start: int = 1, reaction_frame0=None, report=print):
+    """Bake the timeline on armature ``ob``; returns the PainResult.
+
+    ``settings`` is a PainSettings in the armature's space (metres, Z up); its
+    frame ranges index the reaction action from its first frame.  Raises
+    :class:`BakeError` (nothing changed) when it cannot run.
+    """
+    if ob is None or ob.type != "ARMATURE":
+        raise BakeError("the active object must be an armature")
+    t0 = time.perf_counter()
+    rig = scene.rig_from_armature(ob)
+    _, walk = read_clip(ob, walk_action, rig, context)
+    _, reaction = read_clip(ob, reaction_action, rig, context)
+    s = settings or PainSettings(fps=_fps(context))
+    if s.fps is None or abs(s.fps - _fps(context)) > 1e-6:
+        # Keys land one per scene frame: bake at the scene's rate.
+        s = PainSettings.from_dict(dict(s.to_dict(), fps=_fps(context)))
+    try:
+        result = pipeline.make_it_hurt(walk, reaction, s)
+    except (ValueError, KeyError) as exc:
+        raise BakeError(str(exc)) from exc
+    t1 = time.perf_counter()
+    scene.write_layers(ob, rig, layers_for(result, output), frame_start=frame_start)
+    t2 = time.perf_counter()
+    _store(ob, result, frame_start)
+    result.report["seconds"]["bake_write"] = t2 - t1
+    result.report["seconds"]["bake_total"] = t2 - t0
+    sc = context.scene
+    last = frame_start + result.motion.num_frames - 1
+    if sc.frame_end < last:
+        sc.frame_end = last
+    rep = result.report
+    report({"INFO"}, f"Baked {len(result.stages)} stages, {result.motion.num_frames:,} frames on {ob.name} "
+                     f"(palm error {rep['palm_error_max'] * 100:.2f} cm, worst pop {rep['worst_pop_ratio']:.2f}x, "
+                     f"{t2 - t0:.2f} s)")
+    return result
+
+
+def _store(ob, result, frame_start: int) -> None:
+    props = getattr(ob, "painanim", None)
+    if props is None:
+        return
+    props.stages.clear()
+    for name, first, last in result.stages:
+        item = props.stages.add()
+        item.name = name
+        item.frame_start = frame_start + first
+        item.frame_end = frame_start + last
+    props.last_report = json.dumps(_jsonable(result.report))
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return float(x)
+    if isinstance(x, (np.integer, int)) and not isinstance(x, bool):
+        return int(x)
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    return x
+
+
+def report_json(result) -> dict:
+    return _jsonable(result.report)
