@@ -12,7 +12,7 @@ VERSION := $(shell sed -n 's/^version *= *"\(.*\)"/\1/p' blender_manifest.toml)
 # bpy 4.5 can hang at exit if a class stays registered: never let a run hang CI.
 TIMEOUT := timeout -k 30 1500
 
-.PHONY: venv test test-core demo bench package test-blender clean
+.PHONY: venv test demo bench package test-blender clean
 
 venv: $(STAMP)
 
@@ -23,10 +23,7 @@ $(STAMP): $(REQ)
 	touch $@
 
 test: $(STAMP)
-	$(TIMEOUT) $(PY) -m pytest tests -q -p no:cacheprovider --ignore=tests/real_blender
-
-test-core: $(STAMP)
-	$(PY) -m pytest tests -q -p no:cacheprovider --ignore=tests/real_blender -m "not blender"
+	$(TIMEOUT) $(PY) -m pytest tests -q --ignore=tests/real_blender
 
 demo: $(STAMP)
 	$(TIMEOUT) $(PY) tools/demo.py --out out

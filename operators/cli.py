@@ -2,7 +2,7 @@
 
     painanim bake --walk W.bvh|DIR --reaction R.bvh [--onto rig.blend [--armature NAME]]
                   [--settings s.json] --out out.blend|DIR [--report r.json] [--preview out.mp4]
-                  [--jobs N]
+                  [--contact-sheet sheet.png] [--jobs N]
 
 Without ``--onto`` a new armature is made from the reaction clip and the walk is
 retargeted onto it; with it, both clips are retargeted onto that file's armature (the
@@ -41,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", required=True, help="output .blend (a directory when --walk is a directory)")
     b.add_argument("--report", help="write the bake's quality report as JSON here")
     b.add_argument("--preview", help="render a Workbench preview movie (.mp4) here")
+    b.add_argument("--contact-sheet", dest="contact_sheet",
+                   help="render a labelled PNG of frames across the stages here")
     b.add_argument("--fps", type=int, default=30, help="scene frame rate for a new scene (default 30)")
     b.add_argument("--jobs", type=int, default=0, help="worker processes for a directory (default: cores)")
     return ap
@@ -78,6 +80,8 @@ def _check_inputs(args):
         raise CliError("--armature needs --onto")
     if args.preview and not args.preview.lower().endswith(".mp4"):
         raise CliError("--preview must name an .mp4 file")
+    if args.contact_sheet and not args.contact_sheet.lower().endswith(".png"):
+        raise CliError("--contact-sheet must name a .png file")
 
 
 def bake_one(args, settings, *, report=None) -> dict:
@@ -147,7 +151,26 @@ def bake_one(args, settings, *, report=None) -> dict:
         Path(args.report).write_text(json.dumps(rep, indent=1))
     if args.preview:
         preview.render_movie(ctx, ob, args.preview, result)
+    if args.contact_sheet:
+        frames, labels = sheet_frames(result, frame_start=1)
+        preview.contact_sheet(ctx, ob, args.contact_sheet, frames, labels)
     return rep
+
+
+def sheet_frames(result, frame_start=1, per_stage=2):
+    """Scene frames and labels across the body stages (``per_stage`` each)."""
+    from ..painanim import pipeline
+
+    frames, labels = [], []
+    fps = result.report.get("fps", 30.0)
+    for name, first, last in result.stages:
+        if name not in pipeline.BODY_STAGES or last < first:
+            continue
+        for k in range(per_stage):
+            f = first + (last - first) * (k + 1) // (per_stage + 1)
+            frames.append(frame_start + f)
+            labels.append(f"{name.replace('_', ' ')}  {f / fps:.1f} s")
+    return frames, labels
 
 
 def _print_report(kind, msg):
@@ -177,8 +200,8 @@ def bake_directory(args, settings) -> int:
     walks = sorted(p for p in Path(args.walk).iterdir() if p.suffix.lower() == ".bvh")
     if not walks:
         raise CliError(f"--walk: no .bvh files in {args.walk}")
-    if args.preview:
-        raise CliError("--preview works with one walk file, not a directory")
+    if args.preview or args.contact_sheet:
+        raise CliError("--preview and --contact-sheet work with one walk file, not a directory")
     out_dir = Path(args.out)
     if out_dir.suffix.lower() == ".blend":
         raise CliError("--out must be a directory when --walk is a directory")

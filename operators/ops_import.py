@@ -49,6 +49,14 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
     action_name: StringProperty(
         name="Action Name", description="Name of the new action (empty: the file's name)", default="",
     )
+    target: EnumProperty(
+        name="Target",
+        description="Where the clip goes",
+        items=(("NEW", "New Armature", "Build a new armature from the file's skeleton"),
+               ("ACTIVE", "Active Armature", "Retarget the clip onto the active armature as a new action "
+                                             "(bones matched by name, then by role)")),
+        default="NEW",
+    )
     update_scene_range: BoolProperty(
         name="Extend Scene Range", description="Extend the scene's end frame to the clip's last frame",
         default=True,
@@ -57,6 +65,12 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
     def execute(self, context):
         from ..painanim.bvh import BvhError
 
+        target = None
+        if self.target == "ACTIVE":
+            target = context.active_object
+            if target is None or target.type != "ARMATURE":
+                self.report({"ERROR"}, "Target is Active Armature, but the active object is not an armature")
+                return {"CANCELLED"}
         try:
             ob, action = bvh_import.load(
                 context, self.filepath,
@@ -64,7 +78,7 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
                 axis_forward=self.axis_forward, axis_up=self.axis_up,
                 frame_start=self.frame_start, fps_mode=self.fps_mode,
                 action_name=self.action_name, rotation_mode=self.rotation_mode,
-                update_scene_range=self.update_scene_range, report=self.report,
+                update_scene_range=self.update_scene_range, target=target, report=self.report,
             )
         except (BvhError, OSError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
@@ -74,6 +88,7 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
+        layout.prop(self, "target")
         layout.prop(self, "scale_mode")
         row = layout.row()
         row.active = self.scale_mode == "FACTOR"

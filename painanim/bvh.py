@@ -11,7 +11,9 @@ Blender's importer (``io_anim_bvh``) wherever the format is loose, so poses agre
 * names with spaces are joined with "_", duplicate names get ".001", ".002", ...;
 * tabs, CRLF or lone CR line ends, blank lines, exponent notation;
 * a ``Frames:`` count that disagrees with the motion lines: the lines win, with a
-  warning.
+  warning;
+* a ``Frame Time`` printed rounded (0.0333333) gives the integer rate it was rounded
+  from (30 fps, not 30.00003).
 
 Anything malformed raises :class:`BvhError` naming the file, the line and what was
 expected.  ``write(motion, path)`` writes the channels the skeleton states, so
@@ -20,7 +22,9 @@ expected.  ``write(motion, path)`` writes the channels the skeleton states, so
 
 from __future__ import annotations
 
+import decimal
 import os
+import re
 import warnings
 
 import numpy as np
@@ -29,6 +33,10 @@ from . import quat
 from .motion import Motion, Skeleton
 
 _AXES = "XYZ"
+# Only CR, LF and CRLF end a line: str.splitlines also breaks at \x0b, \x0c, \x1c-\x1e,
+# \x85 (NEL in latin-1 text), which shifted the line numbers errors report.
+_LINE_END = re.compile(r"\r\n|\r|\n")
+_LINE_END_BYTES = re.compile(rb"\r\n|\r|\n")
 
 
 class BvhError(ValueError):
@@ -51,7 +59,9 @@ class _Lines:
 
     def __init__(self, path, text):
         self.path = path
-        self.raw = text.splitlines()
+        self.raw = _LINE_END.split(text)
+        if self.raw and self.raw[-1] == "":
+            self.raw.pop()  # text after the last line end, none
         self.pos = 0  # index into self.raw
         self.nraw = len(self.raw)
 
@@ -114,7 +124,7 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
     if isinstance(data, bytes):
         nul = data.find(b"\x00")
         if nul >= 0:
-            raise BvhError(path, data.count(b"\n", 0, nul) + 1, "expected text, found binary data (NUL byte)")
+            raise BvhError(path, len(_LINE_END_BYTES.split(data[:nul])), "expected text, found binary data (NUL byte)")
         try:
             text = data.decode("utf-8")
         except UnicodeDecodeError:
@@ -254,11 +264,21 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
     frame_time = _floats(lines, t[2:], ln, 1, "the frame time")[0]
     if not frame_time > 0:
         raise lines.error(ln, f"expected a positive frame time, found {t[2]}")
+    fps = 1.0 / frame_time
+    # Frame times are printed rounded (0.0333333, 0.0083333): an integer rate whose
+    # frame time rounds to the printed digits is the rate meant, not 30.00003 (which
+    # made resampling to 30 fps interpolate every frame and drop the last one).
+    half_digit = 0.5 * 10.0 ** decimal.Decimal(t[2]).as_tuple().exponent
+    if round(fps) > 0 and half_digit < 1e-4 * frame_time and abs(1.0 / round(fps) - frame_time) <= half_digit:
+        fps = float(round(fps))
 
     # Motion lines: the rest of the file, blank lines skipped.
     first = lines.pos
     raw = lines.raw[first:]
-    keep = [i for i, s in enumerate(raw) if s.strip()]
+    # Counted per line: the total alone let a line one value short pass when another
+    # line had one too many, shifting every channel after it.
+    counts = np.array([len(s.split()) for s in raw], dtype=np.int64)
+    keep = np.flatnonzero(counts).tolist()
     n_frames = len(keep)
     if n_frames == 0:
         raise BvhError(path, lines.nraw + 1, "expected at least one frame of motion data, found none")
@@ -271,12 +291,12 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
             values = np.fromstring(body, dtype=float, sep=" ")
     except (ValueError, DeprecationWarning):
         pass
-    if values is None or values.size != n_frames * column or not np.isfinite(values).all():
-        # Slow path only to say which line is wrong.
-        for i in keep:
-            toks = raw[i].split()
-            _floats(lines, toks, first + i + 1, column, "one frame of channel values")
-        raise BvhError(path, first + keep[-1] + 1, "expected channel values")  # pragma: no cover
+    if (values is None or values.size != n_frames * column or np.any(counts[keep] != column)
+            or not np.isfinite(values).all()):
+        # Slow path: says which line is wrong, and reads what float() reads but numpy
+        # does not ("1_0"), as Blender's importer would.
+        values = np.array([_floats(lines, raw[i].split(), first + i + 1, column, "one frame of channel values")
+                           for i in keep], dtype=float)
     values = values.reshape(n_frames, column)
     if declared != n_frames:
         warn(f"{os.path.basename(os.fspath(path))}: header says Frames: {declared} but the file has "
@@ -302,7 +322,7 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
     skel = Skeleton(names, parents, offsets, np.asarray(end_sites, dtype=float), orders, has_pos,
                     [[kind for _, kind in cmap] for cmap in chan_map])
     stem = os.path.splitext(os.path.basename(os.fspath(path)))[0] if path else ""
-    return Motion(skel, translations, rotations, fps=1.0 / frame_time, up="Y", unit="file",
+    return Motion(skel, translations, rotations, fps=fps, up="Y", unit="file",
                   forward="Z", name=stem, warnings=warn_list)
 
 

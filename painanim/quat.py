@@ -151,20 +151,24 @@ def to_euler(q: np.ndarray, order: str = "XYZ") -> np.ndarray:
     The inverse of :func:`from_euler`; the middle angle lies in [-pi/2, pi/2].
     """
     order = order.upper()
+    if sorted(order) != ["X", "Y", "Z"]:
+        # "XYX" and the like would come back as silently wrong angles.
+        raise ValueError(f"order must be a permutation of XYZ, got {order!r}")
     i, j, k = (_AXIS[c] for c in order)
     m = to_matrix(q)
     # For R = Ri(a) Rj(b) Rk(c) with (i, j, k) a permutation: parity decides signs.
     sign = 1.0 if (j - i) % 3 == 1 else -1.0
     sb = np.clip(sign * m[..., i, k], -1.0, 1.0)
-    b = np.arctan2(sb, np.hypot(m[..., i, i], m[..., i, j]))
     cb = np.hypot(m[..., i, i], m[..., i, j])
-    gimbal = cb < 1e-7
+    b = np.arctan2(sb, cb)
     a = np.arctan2(-sign * m[..., j, k], m[..., k, k])
-    c = np.arctan2(-sign * m[..., i, j], m[..., i, i])
-    # At gimbal lock only a +/- c is defined; put it all in a.
-    a_g = np.arctan2(sign * m[..., k, j], m[..., j, j])
-    a = np.where(gimbal, a_g, a)
-    c = np.where(gimbal, 0.0, c)
+    # At gimbal lock (cb is rounding noise, < 1e-15) only a +/- c is defined; put it all in a.
+    a = np.where(cb < 1e-14, np.arctan2(sign * m[..., k, j], m[..., j, j]), a)
+    # c from a and entries of size ~1, not from entries of size cb: near gimbal lock a
+    # is inaccurate (~1e-16 / cb) and this c cancels that error, where c taken from
+    # m[i, j], m[i, i] left the rotation wrong by up to ~2e-7.
+    sa, ca = np.sin(a), np.cos(a)
+    c = np.arctan2(sign * ca * m[..., j, i] + sa * m[..., k, i], ca * m[..., j, j] + sign * sa * m[..., k, j])
     return np.stack((a, b, c), axis=-1)
 
 
@@ -207,13 +211,22 @@ def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
     w = 1.0 + np.sum(u * v, axis=-1, keepdims=True)
     xyz = np.cross(u, v)
-    # Opposite vectors: any axis perpendicular to u.
-    opposite = w[..., 0] < 1e-9
-    if np.any(opposite):
+    q = normalize(np.concatenate((w, xyz), axis=-1))
+    # Near opposite vectors 1 + u.v cancels: a half turn about u x v first (u to -u),
+    # then the short, well-conditioned rotation from -u to v.  (A plain half turn for
+    # w < 1e-9 missed v by up to 4e-5 rad.)
+    near = w[..., 0] < 1e-6
+    if np.any(near):
+        # Exactly opposite: any axis perpendicular to u.
         alt = np.cross(u, np.array([1.0, 0.0, 0.0]))
         alt2 = np.cross(u, np.array([0.0, 1.0, 0.0]))
         use2 = np.linalg.norm(alt, axis=-1, keepdims=True) < 1e-6
         alt = np.where(use2, alt2, alt)
-        xyz = np.where(opposite[..., None], alt, xyz)
-        w = np.where(opposite[..., None], 0.0, w)
-    return normalize(np.concatenate((w, xyz), axis=-1))
+        axis = np.where(np.linalg.norm(xyz, axis=-1, keepdims=True) < 1e-12, alt, xyz)
+        # u x v of near-opposite vectors has a rounding part along u; drop it so the
+        # half turn lands on -u exactly.
+        axis = axis - np.sum(axis * u, axis=-1, keepdims=True) * u
+        half_turn = normalize(np.concatenate((np.zeros_like(axis[..., :1]), axis), axis=-1))
+        rest = normalize(np.concatenate((1.0 - np.sum(u * v, axis=-1, keepdims=True), np.cross(-u, v)), axis=-1))
+        q = np.where(near[..., None], mul(rest, half_turn), q)
+    return q

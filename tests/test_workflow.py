@@ -1,0 +1,345 @@
+"""The Blender workflow: operators on the sample clips, the NLA layout PainAnim owns,
+evaluated poses equal to the core's result, non-destructiveness, re-bakes, the panel."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import SAMPLES, mocap
+
+from painanim import pipeline
+
+
+# ---------------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------------
+
+def _fcurve_arrays(bpy):
+    """Every action's curves as arrays, keyed by action, slot and data path."""
+    out = {}
+    for act in bpy.data.actions:
+        for layer in act.layers:
+            for strip in layer.strips:
+                for cb in strip.channelbags:
+                    for fc in cb.fcurves:
+                        n = len(fc.keyframe_points)
+                        co = np.empty(2 * n, dtype=np.float32)
+                        fc.keyframe_points.foreach_get("co", co)
+                        out[(act.name, cb.slot_handle, fc.data_path, fc.array_index)] = co
+    return out
+
+
+def _user_state(bpy, ob):
+    """What must survive a bake + clear: user actions' curves, tracks, bones, constraints."""
+    ad = ob.animation_data
+    tracks = [(t.name, t.mute, t.is_solo, [(s.name, s.action.name if s.action else None, s.frame_start, s.frame_end,
+                                           s.blend_type) for s in t.strips]) for t in ad.nla_tracks] if ad else []
+    bones = [(b.name, tuple(np.round(np.array(b.matrix_local).ravel(), 7)), b.parent.name if b.parent else None)
+             for b in ob.data.bones]
+    pose = [(pb.name, pb.rotation_mode, [(c.type, c.name) for c in pb.constraints]) for pb in ob.pose.bones]
+    active = (ad.action.name if ad and ad.action else None, ad.action_slot.handle if ad and ad.action_slot else None)
+    return {"curves": _fcurve_arrays(bpy), "tracks": tracks, "bones": bones, "pose": pose, "active": active}
+
+
+def _same_state(a, b):
+    assert a["tracks"] == b["tracks"]
+    assert a["bones"] == b["bones"]
+    assert a["pose"] == b["pose"]
+    assert a["active"] == b["active"]
+    assert set(a["curves"]) == set(b["curves"])
+    for k in a["curves"]:
+        assert np.array_equal(a["curves"][k], b["curves"][k]), k
+
+
+def _load(bl):
+    bpy = bl.bpy
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    ob = bpy.context.view_layer.objects.active
+    assert ob.type == "ARMATURE" and ob.painanim.walk_action and ob.painanim.reaction_action
+    return ob
+
+
+def _core_result(bl, ob):
+    """The core's make_it_hurt on the same inputs the operator used."""
+    bpy = bl.bpy
+    scene = bl.sub("operators.scene")
+    bake = bl.sub("operators.bake")
+    props = bl.sub("operators.props")
+    rig = scene.rig_from_armature(ob)
+    p = ob.painanim
+    _, walk = bake.read_clip(ob, p.walk_action, rig, bpy.context)
+    rf0, reaction = bake.read_clip(ob, p.reaction_action, rig, bpy.context)
+    s = props.to_pain_settings(p, 30.0, reaction_frame0=rf0)
+    return rig, pipeline.make_it_hurt(walk, reaction, s)
+
+
+@pytest.fixture
+def baked(bl):
+    ob = _load(bl)
+    # A user's own NLA track and constraint that a bake must not touch.
+    bpy = bl.bpy
+    ad = ob.animation_data
+    user_track = ad.nla_tracks.new()
+    user_track.name = "My layer"
+    user_track.strips.new("mine", 1, ob.painanim.walk_action)
+    user_track.mute = True
+    ob.pose.bones[0].constraints.new("LIMIT_ROTATION").name = "my limit"
+    before = _user_state(bpy, ob)
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    return ob, before
+
+
+# ---------------------------------------------------------------------------------
+# the bake and its NLA layout
+# ---------------------------------------------------------------------------------
+
+def test_load_samples_gives_two_actions_on_one_rig(bl):
+    ob = _load(bl)
+    p = ob.painanim
+    assert p.walk_action != p.reaction_action
+    assert len(ob.data.bones) == 21
+    for act in (p.walk_action, p.reaction_action):
+        assert act.slots and act.users >= 1
+
+
+def test_bake_lays_out_one_owned_track_per_stage(bl, baked):
+    ob, _ = baked
+    scene = bl.sub("operators.scene")
+    ad = ob.animation_data
+    ours = scene.owned_tracks(ob)
+    names = [t.name for t in ours]
+    for stage in ("approach", "impact", "hurt_loop", "recovery", "lower_return", "return", "hand"):
+        assert f"PainAnim: {stage}" in names
+    stages = {s.name: (s.frame_start, s.frame_end) for s in ob.painanim.stages}
+    for t in ours:
+        assert len(t.strips) == 1
+        strip = t.strips[0]
+        assert strip.action.get("painanim_owner") == 1
+        assert strip.action_slot is not None and strip.action_slot.handle in [s.handle for s in strip.action.slots]
+        stage = t.name[len("PainAnim: "):]
+        if stage != "hand":
+            assert (int(strip.frame_start), int(strip.frame_end)) == stages[stage], stage
+    hand = next(t for t in ours if t.name == "PainAnim: hand").strips[0]
+    assert int(hand.frame_start) == stages["hand_reach"][0] and int(hand.frame_end) == stages["hand_release"][1]
+    assert ad.action is None   # set aside while our tracks play
+    report = json.loads(ob.painanim.last_report)
+    assert report["palm_error_max"] < 0.01 and report["frames"] == max(e for _, e in stages.values())
+
+
+def test_evaluated_pose_equals_core_result(bl, baked):
+    ob, _ = baked
+    bpy = bl.bpy
+    scene = bl.sub("operators.scene")
+    rig, result = _core_result(bl, ob)
+    ref = result.motion.world_positions()
+    F = result.motion.num_frames
+    frames = np.arange(F)
+    heads = scene.evaluated_heads(bpy.context, ob, frames + 1)
+    order = [ob.pose.bones.find(n) for n in rig.skeleton.names]
+    height = result.motion.figure_height()
+    err = np.abs(heads[:, order] - ref).max()
+    assert err < 1e-4 * height, f"evaluated pose differs from make_it_hurt by {err:.2e} m"
+
+
+def test_muting_a_track_changes_exactly_that_stage(bl, baked):
+    ob, _ = baked
+    bpy = bl.bpy
+    scene = bl.sub("operators.scene")
+    stages = {s.name: (s.frame_start, s.frame_end) for s in ob.painanim.stages}
+    F = max(e for _, e in stages.values())
+    frames = np.arange(1, F + 1)
+    full = scene.evaluated_heads(bpy.context, ob, frames)
+    for stage in ("hurt_loop", "hand"):
+        track = ob.animation_data.nla_tracks[f"PainAnim: {stage}"]
+        track.mute = True
+        muted = scene.evaluated_heads(bpy.context, ob, frames)
+        track.mute = False
+        if stage == "hand":
+            lo, hi = stages["hand_reach"][0], stages["hand_release"][1]
+        else:
+            lo, hi = stages[stage]
+        diff = np.abs(muted - full).max(axis=(1, 2))
+        inside = (frames >= lo) & (frames <= hi)
+        assert diff[~inside].max() < 1e-6, f"muting {stage} changed frames outside it"
+        assert diff[inside].max() > 1e-3, f"muting {stage} changed nothing"
+
+
+def test_rebake_twice_gives_one_set_of_tracks(bl, baked):
+    ob, _ = baked
+    bpy = bl.bpy
+    n_actions = len(bpy.data.actions)
+    names = sorted(t.name for t in ob.animation_data.nla_tracks)
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    assert sorted(t.name for t in ob.animation_data.nla_tracks) == names
+    assert len(bpy.data.actions) == n_actions
+
+
+def test_bake_and_clear_leave_user_data_identical(bl, baked):
+    ob, before = baked
+    bpy = bl.bpy
+    assert bpy.ops.painanim.clear_pain() == {"FINISHED"}
+    _same_state(before, _user_state(bpy, ob))
+    assert not [a for a in bpy.data.actions if a.get("painanim_owner") == 1]
+    assert len(ob.painanim.stages) == 0
+
+
+def test_flatten_bakes_one_action(bl):
+    ob = _load(bl)
+    bpy = bl.bpy
+    ob.painanim.output_mode = "FLATTEN"
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    ours = bl.sub("operators.scene").owned_tracks(ob)
+    assert [t.name for t in ours] == ["PainAnim: pain"]
+
+
+def test_bake_without_clips_is_unavailable_and_says_why(bl):
+    bpy = bl.bpy
+    bpy.ops.painanim.import_bvh(filepath=str(SAMPLES / "walk_cmu_131_01.bvh"))
+    with pytest.raises(RuntimeError, match="Walk and a Reaction"):
+        bpy.ops.painanim.bake_pain()
+
+
+def test_bake_failure_changes_nothing(bl):
+    ob = _load(bl)
+    bpy = bl.bpy
+    p = ob.painanim
+    p.use_loop_range = True
+    p.loop_start, p.loop_end = 5, 3          # empty range: the core refuses it
+    before = _user_state(bpy, ob)
+    with pytest.raises(RuntimeError, match="loop"):
+        bpy.ops.painanim.bake_pain()
+    _same_state(before, _user_state(bpy, ob))
+    assert not bl.sub("operators.scene").owned_tracks(ob)
+
+
+# ---------------------------------------------------------------------------------
+# the other operators
+# ---------------------------------------------------------------------------------
+
+def test_blend_clips(bl):
+    ob = _load(bl)
+    bpy = bl.bpy
+    p = ob.painanim
+    res = bpy.ops.painanim.blend_clips(action_a=p.walk_action.name, action_b=p.reaction_action.name,
+                                       frame_a=60, frame_b=600, blend_frames=10, result_name="blended")
+    assert res == {"FINISHED"}
+    act = bpy.data.actions["blended"]
+    n_b = int(p.reaction_action.frame_range[1] - p.reaction_action.frame_range[0]) + 1
+    assert int(act.frame_range[1] - act.frame_range[0]) + 1 == 60 + n_b - 600
+
+
+def test_partial_blend_walk_and_wave(bl):
+    bpy = bl.bpy
+    walk = mocap("bandai/bandai_d2_walk_normal.bvh")
+    wave = mocap("bandai/bandai_d2_wave_right_hand.bvh")
+    bpy.ops.painanim.import_bvh(filepath=str(walk), rotation_mode="QUATERNION", action_name="walk")
+    ob = bpy.context.view_layer.objects.active
+    bpy.ops.painanim.import_bvh(filepath=str(wave), target="ACTIVE", action_name="wave")
+    res = bpy.ops.painanim.partial_blend(action_a="walk", action_b="wave", regions={"right_arm"}, blend_frames=5,
+                                         result_name="walk and wave")
+    assert res == {"FINISHED"}
+    scene = bl.sub("operators.scene")
+    rig = scene.rig_from_armature(ob)
+    out = scene.read_motion(ob, bpy.data.actions["walk and wave"], rig=rig)
+    w = scene.read_motion(ob, bpy.data.actions["walk"], rig=rig)
+    hand = rig.skeleton.index("Hand_R")
+    shoulder = rig.skeleton.index("UpperArm_R")
+    pos = out.world_positions()
+    assert np.allclose(out.translations[:, 1], w.translations[: out.num_frames, 1], atol=1e-5)
+    assert (pos[:, hand, 2] > pos[:, shoulder, 2]).mean() > 0.3   # the hand waves above the shoulder
+
+
+def test_build_hurt_loop(bl):
+    ob = _load(bl)
+    bpy = bl.bpy
+    res = bpy.ops.painanim.build_hurt_loop(seconds=6.0, seed=3, result_name="loop")
+    assert res == {"FINISHED"}
+    act = bpy.data.actions["loop"]
+    assert int(act.frame_range[1] - act.frame_range[0]) + 1 == 180
+
+
+def test_set_impact_from_cursor(bl):
+    ob = _load(bl)
+    bpy = bl.bpy
+    bpy.context.scene.frame_set(10)
+    head = ob.pose.bones["Head"]
+    m = np.array(head.matrix)
+    cursor = m[:3, 3] + m[:3, :3] @ np.array([0.0, 0.05, -0.08])
+    bpy.context.scene.cursor.location = cursor
+    assert bpy.ops.painanim.set_impact_from_cursor() == {"FINISHED"}
+    p = ob.painanim
+    assert p.use_impact_point and p.impact_bone == "Head"
+    rest = np.array(ob.data.bones["Head"].matrix_local)[:3, :3]
+    g = m[:3, :3] @ rest.T
+    assert np.allclose(np.array(p.impact_point), g.T @ (cursor - m[:3, 3]), atol=1e-5)
+
+
+# ---------------------------------------------------------------------------------
+# the panel
+# ---------------------------------------------------------------------------------
+
+class RecordingLayout:
+    """Stand-in for a panel's ``layout`` (panels cannot draw headless): it records
+    what is drawn and checks every drawn property and operator exists."""
+
+    def __init__(self, bpy, log=None):
+        self._bpy = bpy
+        self.log = [] if log is None else log
+
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+
+    def _child(self, *a, **k):
+        return RecordingLayout(self._bpy, self.log)
+
+    row = column = box = split = column_flow = grid_flow = _child
+
+    def label(self, text="", **kw):
+        self.log.append(("label", text))
+
+    def prop(self, data, name, **kw):
+        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
+        self.log.append(("prop", name))
+
+    def prop_search(self, data, name, search_data, search_prop, **kw):
+        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
+        assert hasattr(search_data, search_prop)
+        self.log.append(("prop_search", name))
+
+    def operator(self, idname, **kw):
+        mod, op = idname.split(".")
+        getattr(getattr(self._bpy.ops, mod), op).get_rna_type()   # raises if missing
+        self.log.append(("operator", idname))
+
+    def separator(self, **kw):
+        pass
+
+
+def test_panels_register_and_draw_real_properties(bl):
+    bpy = bl.bpy
+    ob = _load(bl)
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    from types import SimpleNamespace
+
+    sidebar = bl.sub("panels.sidebar")
+    drawn = []
+    for cls in sidebar.classes:
+        assert getattr(bpy.types, cls.__name__, None) is cls, f"{cls.__name__} is not registered"
+        assert cls.bl_category == "Pain" and cls.bl_space_type == "VIEW_3D"
+        if hasattr(cls, "poll") and not cls.poll(bpy.context):
+            continue
+        layout = RecordingLayout(bpy)
+        cls.draw(SimpleNamespace(layout=layout), bpy.context)
+        drawn += layout.log
+    ops = {x[1] for x in drawn if x[0] == "operator"}
+    assert {"painanim.load_samples", "painanim.import_bvh", "painanim.bake_pain", "painanim.clear_pain",
+            "painanim.blend_clips", "painanim.partial_blend", "painanim.build_hurt_loop",
+            "painanim.set_impact_from_cursor"} <= ops
+    props_drawn = {x[1] for x in drawn if x[0] in ("prop", "prop_search")}
+    settings = set(ob.painanim.bl_rna.properties.keys()) - {"rna_type", "name", "stages", "last_report"}
+    assert settings - props_drawn == set(), "settings the panel does not show"
+    labels = " ".join(x[1] for x in drawn if x[0] == "label")
+    assert "hurt loop" in labels and "Palm to target" in labels
+    assert ("prop", "mute") in drawn and ("prop", "is_solo") in drawn
