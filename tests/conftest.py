@@ -66,8 +66,8 @@ def _raise(exc):
 
 @pytest.fixture(scope="session")
 def _blender_session():
+    import bpy  # first: it puts Blender's script modules (addon_utils) on sys.path
     import addon_utils
-    import bpy
 
     repo_parent = Path(tempfile.mkdtemp(prefix="painanim_repo_"))
     (repo_parent / "painanim").symlink_to(REPO, target_is_directory=True)

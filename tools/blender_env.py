@@ -34,8 +34,8 @@ def enable() -> str:
     """Enable the extension (once per process) and return its module name."""
     if "module" in _state:
         return MODULE
+    import bpy  # first: it puts Blender's script modules (addon_utils) on sys.path
     import addon_utils
-    import bpy
 
     parent = Path(tempfile.mkdtemp(prefix="painanim_repo_"))
     (parent / "painanim").symlink_to(REPO, target_is_directory=True)
@@ -52,8 +52,8 @@ def disable() -> None:
     mod = _state.pop("module", None)
     if mod is None:
         return
-    import addon_utils
     import bpy
+    import addon_utils
 
     addon_utils.disable(MODULE, default_set=True)
     if hasattr(bpy.types, "PAINANIM_PT_main"):
