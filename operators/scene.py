@@ -241,7 +241,8 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
 
     Returns ``(curves, values, groups)`` ready for :func:`write_curves`: quaternion
     (or Euler, see ``rotation_mode``) curves for ``joints`` (default all) and location
-    curves for ``locations`` (default the joints with position channels).
+    curves for ``locations`` (default the joints with position channels or whose
+    translation moves).
     ``rotation_mode`` is one Blender rotation mode for all joints or a list of one
     per joint ("QUATERNION", "AXIS_ANGLE" or an Euler mode such as "ZXY").
     """
@@ -249,7 +250,10 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
     J = len(skel)
     joints = range(J) if joints is None else joints
     if locations is None:
-        locations = [j for j in range(J) if skel.position_channels[j]]
+        # Joints with position channels, and any whose translation leaves its rest
+        # offset (e.g. Bandai's Hips below a still joint_Root, on a rig from Blender).
+        moved = np.abs(motion.translations - skel.offsets[None]).max(axis=(0, 2)) > 1e-9
+        locations = [j for j in range(J) if skel.position_channels[j] or moved[j]]
     B = rig.rest_q
     Binv = quat.conjugate(B)
     basis = quat.mul(quat.mul(Binv[None], motion.rotations), B[None])

@@ -8,8 +8,6 @@ import pytest
 
 from conftest import SAMPLES, mocap
 
-from painanim import pipeline
-
 
 # ---------------------------------------------------------------------------------
 # helpers
@@ -71,7 +69,8 @@ def _core_result(bl, ob):
     _, walk = bake.read_clip(ob, p.walk_action, rig, bpy.context)
     rf0, reaction = bake.read_clip(ob, p.reaction_action, rig, bpy.context)
     s = props.to_pain_settings(p, 30.0, reaction_frame0=rf0)
-    return rig, pipeline.make_it_hurt(walk, reaction, s)
+    # The extension's own copy of the core, as the operator used.
+    return rig, bl.sub("painanim.pipeline").make_it_hurt(walk, reaction, s)
 
 
 @pytest.fixture
