@@ -37,8 +37,9 @@ package: $(STAMP)
 	$(PY) $$(find $(VENV) -name blender_ext.py -path '*bl_pkg/cli/*' | head -n 1) build --source-dir . --output-dir dist
 	@test -f dist/painanim-$(VERSION).zip && echo "dist/painanim-$(VERSION).zip"
 
+# Acceptance tests in real Blender 5.2 LTS (Debian sid root built once in .cache/).
 test-blender: package
-	bash tools/real_blender/run.sh
+	PAINANIM_ZIP=dist/painanim-$(VERSION).zip bash tools/real_blender/run.sh
 
 clean:
 	rm -rf dist out .pytest_cache

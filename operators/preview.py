@@ -30,7 +30,7 @@ def _bone_boxes(ob):
         length = max(b.length, 1e-6)
         if length < 0.2 * avg:
             continue
-        r = 0.06 * avg + 0.05 * length
+        r = 0.12 * avg + 0.07 * length
         x, z = m[:, 0] * r, m[:, 2] * r
         base = len(verts)
         for end in (head, tail):
@@ -70,15 +70,15 @@ def build_proxy(context, ob):
     context.scene.collection.objects.link(floor)
 
     cam_data = bpy.data.cameras.new("preview camera")
-    cam_data.lens = 30
+    cam_data.lens = 35
     cam = bpy.data.objects.new("preview camera", cam_data)
     cam[PROXY_TAG] = 1
     context.scene.collection.objects.link(cam)
     root = ob.data.bones[0].name
-    # Side view: camera 5.5 m to the character's right-hand side at chest height,
+    # Side view: camera 4 m to the side at chest height, looking slightly down,
     # following the root on the ground plane only.
-    cam.location = (5.5, 0.0, 1.1)
-    cam.rotation_euler = (np.radians(88), 0.0, np.radians(90))
+    cam.location = (4.0, 0.0, 1.3)
+    cam.rotation_euler = (np.radians(84), 0.0, np.radians(90))
     con = cam.constraints.new("COPY_LOCATION")
     con.target = ob
     con.subtarget = root
@@ -155,10 +155,10 @@ def contact_sheet(context, ob, path, frames, labels, *, columns=4, width=480, he
     text[PROXY_TAG] = 1
     scene.collection.objects.link(text)
     text.color = (0.05, 0.05, 0.05, 1.0)
-    text_data.size = 0.28
+    text_data.size = 0.22
     cam = scene.camera
     text.parent = cam
-    text.location = (-1.55, 0.72, -4.0)
+    text.location = (-1.52, 0.70, -3.0)
     objs.append(text)
     old = (scene.frame_current, scene.render.filepath)
     tiles = []

@@ -1,0 +1,101 @@
+"""The batch command for real: ``blender -c painanim bake ...`` as a TD runs it.
+
+pytest runs inside Blender, and every case starts the same Blender binary
+(``bpy.app.binary_path``, same HOME, so the same installed extension) as a child
+process.  Success: exit 0, the .blend written holds an armature with PainAnim's NLA
+tracks (checked by opening it in another ``blender -b``), the JSON report parses.
+Bad input: a non-zero exit, no traceback, and a one-line reason naming the culprit.
+"""
+
+import json
+import os
+import subprocess
+
+import pytest
+
+from conftest import SAMPLES
+
+WALK = SAMPLES / "walk_cmu_131_01.bvh"
+REACTION = SAMPLES / "reaction_boxing_hit_fall_getup.bvh"
+# Lines Blender itself may print on any start; not part of our command's output.
+NOISE = ("Blender ", "Read prefs", "Color management", "Warning: ", "WARNING Could not get a list")
+
+
+def _blender(bpy):
+    return bpy.app.binary_path
+
+
+def run_cli(bpy, *args, timeout=600):
+    proc = subprocess.run([_blender(bpy), "-c", "painanim", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, env=dict(os.environ))
+    print(f"$ blender -c painanim {' '.join(map(str, args))}\n-> {proc.returncode}\n"
+          f"stdout: {proc.stdout[-2000:]}\nstderr: {proc.stderr[-2000:]}")
+    return proc
+
+
+def _lines(text):
+    return [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith(NOISE)]
+
+
+def _inspect_blend(bpy, path):
+    code = (
+        "import bpy, json\n"
+        "out = [{'name': o.name, 'tracks': [t.name for t in o.animation_data.nla_tracks]"
+        " if o.animation_data else []} for o in bpy.data.objects if o.type == 'ARMATURE']\n"
+        "print('INSPECT ' + json.dumps(out))\n"
+    )
+    proc = subprocess.run([_blender(bpy), "-b", str(path), "--python-exit-code", "1", "--python-expr", code],
+                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("INSPECT "))
+    return json.loads(line[len("INSPECT "):])
+
+
+def test_help_lists_bake(bpy):
+    proc = run_cli(bpy, "--help")
+    assert proc.returncode == 0, proc.stderr
+    assert "bake" in proc.stdout
+
+
+def test_bake_writes_blend_and_report(bpy, tmp_path):
+    out, rep = tmp_path / "out.blend", tmp_path / "report.json"
+    proc = run_cli(bpy, "bake", "--walk", WALK, "--reaction", REACTION, "--out", out, "--report", rep)
+    assert proc.returncode == 0, f"exit {proc.returncode}: {proc.stderr[-3000:]}"
+    assert "Traceback" not in proc.stderr + proc.stdout
+    assert out.is_file() and out.stat().st_size > 10_000
+    report = json.loads(rep.read_text())
+    assert isinstance(report, dict) and report, report
+    arms = _inspect_blend(bpy, out)
+    tracks = [t for a in arms for t in a["tracks"] if t.startswith("PainAnim: ")]
+    assert tracks, f"no PainAnim tracks in {out}: {arms}"
+    print(f"report keys: {sorted(report)}; tracks: {tracks}")
+
+
+def _bad_cases(tmp):
+    garbage = tmp / "garbage.bvh"
+    garbage.write_text("this is not a BVH file\n")
+    missing = tmp / "missing_walk.bvh"
+    out = tmp / "never.blend"
+    return {
+        "missing walk file": (["bake", "--walk", missing, "--reaction", REACTION, "--out", out], missing.name),
+        "reaction not a BVH": (["bake", "--walk", WALK, "--reaction", garbage, "--out", out], garbage.name),
+        "no --out": (["bake", "--walk", WALK, "--reaction", REACTION], "--out"),
+        "unknown command": (["frobnicate"], "frobnicate"),
+    }
+
+
+@pytest.mark.parametrize("case", ["missing walk file", "reaction not a BVH", "no --out", "unknown command"])
+def test_bad_input_fails_with_one_line_reason(bpy, tmp_path, case):
+    args, culprit = _bad_cases(tmp_path)[case]
+    proc = run_cli(bpy, *args)
+    assert proc.returncode != 0, f"{case}: exit 0"
+    both = proc.stdout + proc.stderr
+    assert "Traceback" not in both, f"{case}: a traceback instead of a reason:\n{both[-3000:]}"
+    err = _lines(proc.stderr)
+    assert err, f"{case}: nothing on stderr"
+    reason = err[-1]
+    assert culprit in reason, f"{case}: the reason {reason!r} does not name {culprit!r}"
+    # argparse may print its usage (a "usage:" line and indented continuations) before the reason.
+    extra = [ln for ln in err[:-1] if not (ln.lower().startswith("usage:") or ln.startswith(" "))]
+    assert extra == [], f"{case}: more than a one-line reason on stderr: {err}"
+    assert not (tmp_path / "never.blend").exists()
