@@ -116,8 +116,10 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
         raise ValueError(f"{ob.name!r} is not an armature")
     rig = scene.rig_from_armature(ob)
     on_rig = retarget.retarget(motion, rig.skeleton, source_roles=roles, target_up=rig.up, target_unit=rig.unit)
-    info = getattr(on_rig, "retarget_info", None) or {}
-    unmatched = info.get("unmatched_target") or []
+    unmatched = []
+    for w in on_rig.warnings:
+        if w.startswith(retarget.UNMATCHED_PREFIX):
+            unmatched = w[len(retarget.UNMATCHED_PREFIX):].split(", ")
     sc = context.scene
     action, _slot = scene.write_motion(ob, on_rig, rig, action_name=action_name or name, frame_start=frame_start,
                                        rotation_mode="KEEP", assign=False, owned=False)

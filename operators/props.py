@@ -103,7 +103,7 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
         name="Pain", default=1.0, min=0.01, soft_max=5.0, max=100.0,
         description="Pain right after the impact, P0 (the thresholds below are on the same scale)")
     pain_decay: FloatProperty(
-        name="Decay", default=4.0, min=0.05, soft_max=30.0, max=600.0, unit="TIME_ABSOLUTE",
+        name="Decay", default=8.0, min=0.05, soft_max=30.0, max=600.0, unit="TIME_ABSOLUTE",
         description="Time constant tau of the pain's decay P(t) = P0 exp(-t / tau), in seconds")
     theta_lower: FloatProperty(
         name="Lower Body Threshold", default=0.4, min=0.001, max=100.0, soft_max=1.0,

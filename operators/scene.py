@@ -21,7 +21,7 @@ import bpy
 import numpy as np
 
 from ..painanim import quat
-from ..painanim.motion import Motion, Skeleton
+from ..painanim.motion import Motion, Skeleton, reorder_joints
 
 OWNER_KEY = "painanim_owner"   # custom property marking data PainAnim made
 OWNER_VALUE = 1
@@ -161,11 +161,13 @@ def build_armature(context, skeleton: Skeleton, name: str, *, collection=None, r
                 eb.use_connect = True
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
-    # Edit-bone names may have been changed by Blender (length limit): map back.
     rig = rig_from_armature(ob)
-    if rig.skeleton.names != skeleton.names:
+    if sorted(rig.skeleton.names) != sorted(skeleton.names):
         raise ValueError("bone names changed when building the armature (names longer than 63 bytes?)")
-    rig.skeleton = skeleton
+    # Blender lists bones depth first; keep the source's channel facts in that order.
+    rig.skeleton = reorder_joints(Motion(skeleton, np.zeros((1, J, 3)) + skeleton.offsets,
+                                         np.tile([1.0, 0.0, 0.0, 0.0], (1, J, 1)), fps=1.0),
+                                  rig.skeleton.names).skeleton
     return ob, rig
 
 
@@ -353,6 +355,8 @@ def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start:
     and the pose bones' rotation modes are set to match (for armatures we built).  ``assign`` makes it the object's
     active action in a slot named after the object.  Returns ``(action, slot)``.
     """
+    if motion.skeleton.names != rig.skeleton.names:
+        motion = reorder_joints(motion, rig.skeleton.names)
     if not motion.skeleton.same_structure(rig.skeleton):
         raise ValueError("the motion's skeleton does not match the armature")
     pbs = ob.pose.bones

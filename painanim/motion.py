@@ -291,3 +291,26 @@ def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations:
 def rest_translations(skeleton: Skeleton, num_frames: int) -> np.ndarray:
     """``(F, J, 3)`` filled with the skeleton's rest offsets."""
     return np.broadcast_to(skeleton.offsets, (num_frames, len(skeleton), 3)).copy()
+
+
+def reorder_joints(motion: Motion, names) -> Motion:
+    """The same motion with its joints listed in the order of ``names`` (a new Motion).
+
+    ``names`` must be a permutation of the skeleton's joint names in which parents
+    still come before children (e.g. the bone order of an armature).
+    """
+    skel = motion.skeleton
+    names = list(names)
+    if names == skel.names:
+        return motion
+    if sorted(names) != sorted(skel.names):
+        raise ValueError("reorder_joints needs the same joint names")
+    order = np.array([skel.index(n) for n in names], dtype=np.int64)
+    inv = np.empty_like(order)
+    inv[order] = np.arange(len(order))
+    parents = np.array([inv[skel.parents[i]] if skel.parents[i] >= 0 else -1 for i in order], dtype=np.int64)
+    layout = None if skel.channel_layout is None else [list(skel.channel_layout[i]) for i in order]
+    new = Skeleton(names, parents, skel.offsets[order], skel.end_sites[order],
+                   [skel.rot_orders[i] for i in order], skel.position_channels[order], layout)
+    return motion.replace(skeleton=new, translations=motion.translations[:, order],
+                          rotations=motion.rotations[:, order])

@@ -552,6 +552,9 @@ def _root_translations(s: _Side, t: _Side, src: Motion, s_pos, s_rot, trans, G, 
     return out
 
 
+UNMATCHED_PREFIX = "retarget: target joints with no source joint keep their rest pose: "
+
+
 def retarget(source: Motion, target, roles=None, *, source_roles=None, target_roles=None, fps=None,
              target_up=None, target_unit=None, target_rest=None, ground="frame") -> Motion:
     """``source`` played on the ``target`` skeleton: a new Motion on (a copy of) it.
@@ -610,7 +613,11 @@ def retarget(source: Motion, target, roles=None, *, source_roles=None, target_ro
             warnings.append("retarget: the target's rest pose is not upright; bone twist is guessed "
                             "(pass target_rest with its real rest rotations)")
         C, drive = _corrections(s, t, s_rot, rest_is_upright(sskel, srm))
-    G, local = _target_rotations(t, s_rot, C, drive, _spread(t, drive))
+    spread = _spread(t, drive)
+    G, local = _target_rotations(t, s_rot, C, drive, spread)
+    unmatched = [n for j, n in enumerate(tskel.names) if j not in drive and j not in spread]
+    if unmatched:
+        warnings.append(UNMATCHED_PREFIX + ", ".join(unmatched))
 
     trans = src.translations.copy() if same else np.broadcast_to(tskel.offsets, (src.num_frames, Jt, 3)).copy()
     ratio = _leg_length(tskel, tskel.offsets, trm) / _leg_length(sskel, s_off, srm)

@@ -50,7 +50,7 @@ class PainSettings:
     # -- pain and its decay (§9) --------------------------------------------------------
     pain_strength: float = 1.0
     """P0, pain right after the impact (dimensionless)."""
-    pain_decay: float = 4.0
+    pain_decay: float = 8.0
     """tau of P(t) = P0 exp(-t / tau), seconds."""
     theta_lower: float = 0.4
     """Below this pain the lower body starts walking (dimensionless)."""
