@@ -108,9 +108,9 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     t1 = time.perf_counter()
     scene.write_layers(ob, rig, layers_for(result, output), frame_start=frame_start)
     t2 = time.perf_counter()
-    _store(ob, result, frame_start)
     result.report["seconds"]["bake_write"] = t2 - t1
     result.report["seconds"]["bake_total"] = t2 - t0
+    _store(ob, result, frame_start)
     sc = context.scene
     last = frame_start + result.motion.num_frames - 1
     if sc.frame_end < last:

@@ -223,21 +223,31 @@ def alignment(b_motion: Motion, frame_b: int, a_motion: Motion, frame_a: int, mo
         hips = hip_joints(a_motion.skeleton)  # one role detection for both clips
     if b_motion.up != a_motion.up:
         raise ValueError(f"motions have different up axes ({a_motion.up} and {b_motion.up}); convert one first")
-    wb = b_motion.forward_kinematics()
-    pivot = wb[0][frame_b, b_motion.hips_index()].copy()
+    # Only the frames around the alignment frames matter: FK on that window alone.
+    sb, kb = _window(b_motion, frame_b, heading_window)
+    wb = sb.forward_kinematics()
+    pivot = wb[0][kb, b_motion.hips_index()].copy()
     ident = quat.identity()
     if mode == "none":
         return Alignment(ident, pivot, np.zeros(3))
-    wa = a_motion.forward_kinematics()
-    target = wa[0][frame_a, a_motion.hips_index()]
+    sa, ka = _window(a_motion, frame_a, heading_window)
+    wa = sa.forward_kinematics()
+    target = wa[0][ka, a_motion.hips_index()]
     offset = target - pivot
     if mode == "xyz":
         return Alignment(ident, pivot, offset)
     up = a_motion.up_vector
     offset = offset - (offset @ up) * up
-    ha = heading(a_motion, hips, rolemap, wa, heading_window)[frame_a]
-    hb = heading(b_motion, hips, rolemap, wb, heading_window)[frame_b]
+    ha = heading(sa, hips, rolemap, wa, heading_window)[ka]
+    hb = heading(sb, hips, rolemap, wb, heading_window)[kb]
     return Alignment(yaw(a_motion, _wrap(ha - hb)), pivot, offset)
+
+
+def _window(motion: Motion, frame: int, half: int) -> tuple:
+    """``(frames frame-half .. frame+half of motion, index of frame in them)``."""
+    lo = max(0, frame - int(half))
+    hi = min(motion.num_frames, frame + int(half) + 1)
+    return motion.frames(lo, hi), frame - lo
 
 
 def _still(values: np.ndarray) -> bool:

@@ -23,6 +23,8 @@ Nothing here mutates its inputs.
 
 from __future__ import annotations
 
+import copy
+
 import json
 import re
 from dataclasses import dataclass, field
@@ -532,7 +534,29 @@ def guess_roles(skeleton: Skeleton) -> dict:
 
 
 # -- detection ---------------------------------------------------------------------------------------------
+_DETECT_CACHE: dict = {}
+_DETECT_CACHE_SIZE = 64
+
+
 def detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:
+    """Find the role of every joint of ``skeleton`` (see :func:`_detect`).
+
+    Results for a skeleton without overrides are remembered (keyed by names, parents
+    and offsets), since every stage of the pipeline asks again; callers get a copy.
+    """
+    if overrides:
+        return _detect(skeleton, overrides)
+    key = (tuple(skeleton.names), skeleton.parents.tobytes(), np.round(skeleton.offsets, 9).tobytes(),
+           np.round(skeleton.end_sites, 9).tobytes())
+    hit = _DETECT_CACHE.get(key)
+    if hit is None:
+        if len(_DETECT_CACHE) >= _DETECT_CACHE_SIZE:
+            _DETECT_CACHE.pop(next(iter(_DETECT_CACHE)))
+        hit = _DETECT_CACHE[key] = _detect(skeleton, None)
+    return copy.deepcopy(hit)
+
+
+def _detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:
     """Find the role of every joint of ``skeleton``.
 
     Every rig map variant is tried; the one covering the most core roles wins (then the

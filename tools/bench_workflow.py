@@ -1,0 +1,155 @@
+"""Bench of the Blender workflow (called by tools/bench.py; also runs standalone).
+
+  1. ``bpy.ops.painanim.bake_pain`` end to end on a 2,400-frame result (sample clips).
+  2. A re-bake of a 600-frame result, the interactive case: target < 150 ms.
+  3. The same hand reach done the way a user otherwise would: Blender's IK constraint
+     (chain of 2, target an empty on the head at the impact point, influence keyed to
+     the reach profile) baked with ``bpy.ops.nla.bake``, against ours (the core's IK
+     plus writing the hand track).  Target: Blender's way >= 100x slower.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import blender_env  # noqa: E402  (before bpy)
+
+import numpy as np  # noqa: E402
+
+
+def _fresh_samples():
+    import bpy
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.painanim.load_samples()
+    return bpy.context.view_layer.objects.active
+
+
+def _bake_with_length(ob, frames_wanted):
+    """Set the loop time so the result has ``frames_wanted`` frames; returns (seconds, frames)."""
+    import bpy
+
+    p = ob.painanim
+    p.use_stationary_time = True
+    p.stationary_seconds = 1.0
+    for _ in range(3):   # the return stages depend on the loop's length a little
+        bpy.ops.painanim.bake_pain()
+        n = max(s.frame_end for s in p.stages)
+        p.stationary_seconds += (frames_wanted - n) / 30.0
+    t = time.perf_counter()
+    bpy.ops.painanim.bake_pain()
+    dt = time.perf_counter() - t
+    return dt, max(s.frame_end for s in p.stages)
+
+
+def bench_bake() -> bool:
+    import bpy
+
+    ob = _fresh_samples()
+    dt, n = _bake_with_length(ob, 2400)
+    rep = ob.painanim.report_dict()["seconds"]
+    print(f"bake_pain end to end, {n:,} frames: {dt:.3f} s "
+          f"(core {rep.get('total', 0):.3f} s, writing tracks {rep.get('bake_write', 0):.3f} s)")
+    ob = _fresh_samples()
+    _bake_with_length(ob, 600)
+    times = []
+    for _ in range(5):
+        t = time.perf_counter()
+        bpy.ops.painanim.bake_pain()
+        times.append(time.perf_counter() - t)
+    best = min(times)
+    n = max(s.frame_end for s in ob.painanim.stages)
+    ok = best < 0.150
+    print(f"re-bake of {n} frames (interactive): best {best * 1000:.0f} ms of 5, median "
+          f"{np.median(times) * 1000:.0f} ms (target < 150 ms: {'ok' if ok else 'BELOW TARGET'})")
+    return ok
+
+
+def bench_ik_baseline() -> bool:
+    """Our hand reach vs Blender's IK constraint + nla.bake on the same frames."""
+    import bpy
+
+    scene_mod = blender_env.sub("operators.scene")
+    bake = blender_env.sub("operators.bake")
+    ik = blender_env.sub("painanim.ik")
+    ob = _fresh_samples()
+    _bake_with_length(ob, 600)
+    p = ob.painanim
+    stages = {s.name: (s.frame_start, s.frame_end) for s in p.stages}
+    f0, f1 = stages["hand_reach"][0], stages["hand_release"][1]
+    rig = scene_mod.rig_from_armature(ob)
+    from_props = blender_env.sub("operators.props")
+    rf0 = int(round(p.reaction_action.frame_range[0]))
+    settings = from_props.to_pain_settings(p, 30.0, reaction_frame0=rf0)
+    _, walk = bake.read_clip(ob, p.walk_action, rig, bpy.context)
+    _, reac = bake.read_clip(ob, p.reaction_action, rig, bpy.context)
+    pipeline = blender_env.sub("painanim.pipeline")
+    result = pipeline.make_it_hurt(walk, reac, settings)
+    reach = result.extras["reach"]
+    base = result.base_motion
+
+    # Ours: the IK on the whole timeline, then writing the hand track.
+    def ours():
+        r = ik.reach_hand(base, reach.target, reach.weight, hand=reach.side, bump=reach.bump)
+        layer = scene_mod.Layer("hand", r.motion, f0 - 1, f1 - 1, joints=list(result.hand_joints),
+                                locations=[], hold=False)
+        act, _ = scene_mod.write_motion(ob, layer.motion.frames(layer.first, layer.last + 1), rig,
+                                        action_name="bench hand", frame_start=f0, rotation_mode="KEEP",
+                                        assign=False, joints=layer.joints, locations=[])
+        bpy.data.actions.remove(act)
+
+    t = time.perf_counter()
+    ours()
+    t_ours = time.perf_counter() - t
+
+    # Blender's way: IK constraint on the forearm towards an empty riding on the head.
+    names = rig.skeleton.names
+    upper, fore, hand = reach.joints
+    head = next(n for n in names if n.lower() == "head")
+    empty = bpy.data.objects.new("impact", None)
+    bpy.context.collection.objects.link(empty)
+    empty.parent = ob
+    empty.parent_type = "BONE"
+    empty.parent_bone = head
+    pb = ob.pose.bones[names[fore]]
+    con = pb.constraints.new("IK")
+    con.target = empty
+    con.chain_count = 2
+    ob.animation_data.action = None
+
+    def theirs():
+        # Influence follows the reach profile, keyed per frame like an animator would.
+        for f in range(f0, f1 + 1):
+            con.influence = float(reach.weight[f - 1])
+            con.keyframe_insert("influence", frame=f)
+        bpy.context.view_layer.objects.active = ob
+        ob.select_set(True)
+        bpy.ops.nla.bake(frame_start=f0, frame_end=f1, only_selected=False, visual_keying=True,
+                         bake_types={"POSE"}, use_current_action=False)
+
+    t = time.perf_counter()
+    theirs()
+    t_theirs = time.perf_counter() - t
+    ratio = t_theirs / t_ours
+    ok = ratio >= 100
+    print(f"hand reach over {f1 - f0 + 1} frames: ours {t_ours * 1000:.1f} ms, IK constraint + nla.bake "
+          f"{t_theirs:.3f} s, ratio {ratio:.0f}x (target 100x: {'ok' if ok else 'BELOW TARGET'})")
+    return ok
+
+
+def run() -> bool:
+    blender_env.enable()
+    ok = bench_bake()
+    ok &= bench_ik_baseline()
+    return ok
+
+
+if __name__ == "__main__":
+    code = 0 if run() else 1
+    blender_env.disable()
+    sys.stdout.flush()
+    os._exit(code)
