@@ -1,8 +1,8 @@
 """PainAnim's user interface: the 3D View sidebar tab "Pain" (UI code only)."""
 
-from . import sidebar
+from . import overlay, sidebar
 
-modules = (sidebar,)
+modules = (sidebar, overlay)
 
 
 def register():

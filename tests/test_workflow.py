@@ -273,6 +273,13 @@ def test_set_impact_from_cursor(bl):
     rest = np.array(ob.data.bones["Head"].matrix_local)[:3, :3]
     g = m[:3, :3] @ rest.T
     assert np.allclose(np.array(p.impact_point), g.T @ (cursor - m[:3, 3]), atol=1e-5)
+    # The viewport overlay draws the point where the cursor was, on the bone.
+    overlay = bl.sub("panels.overlay")
+    assert np.allclose(overlay.impact_world_point(ob), cursor, atol=1e-5)
+    bpy.context.scene.frame_set(200)
+    moved = overlay.impact_world_point(ob)
+    m2 = np.array(ob.pose.bones["Head"].matrix)
+    assert np.allclose(moved, m2[:3, 3] + (m2[:3, :3] @ rest.T) @ np.array(p.impact_point), atol=1e-5)
 
 
 # ---------------------------------------------------------------------------------
