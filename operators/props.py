@@ -155,12 +155,12 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
     use_loop_delta: BoolProperty(name="Custom Delta", default=False,
                                  description="Use the posture limit below (off: automatic)")
     loop_delta: FloatProperty(
-        name="Delta", default=1.0, min=0.0, soft_max=10.0, unit="LENGTH",
+        name="Delta", default=1.0, min=0.0, max=1000.0, soft_max=10.0, unit="LENGTH",
         description="Keep only postures within this distance of the reference (summed over joints, metres)")
     use_loop_threshold: BoolProperty(name="Custom Threshold", default=False,
                                      description="Use the transition threshold below (off: automatic)")
     loop_threshold: FloatProperty(
-        name="Threshold", default=0.5, min=0.0, soft_max=10.0, unit="LENGTH",
+        name="Threshold", default=0.5, min=0.0, max=1000.0, soft_max=10.0, unit="LENGTH",
         description="Motion-graph transitions between postures closer than this (summed over joints, metres)")
     seed: IntProperty(name="Seed", default=0, min=0, description="Random seed of the hurt loop")
 
@@ -169,7 +169,8 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
                               description="Bake one NLA track per stage, or a single action")
 
     # -- results of the last bake (read-only for the user) ----------------------------------------
-    stages: CollectionProperty(type=PAINANIM_PG_stage)
+    stages: CollectionProperty(type=PAINANIM_PG_stage, name="Stages",
+                               description="Stages of the last bake and their scene frame ranges")
     last_report: StringProperty(name="Last Report", default="", options={"HIDDEN"},
                                 description="Quality figures of the last bake (JSON)")
 

@@ -349,3 +349,27 @@ def test_panels_register_and_draw_real_properties(bl):
     labels = " ".join(x[1] for x in drawn if x[0] == "label")
     assert "hurt loop" in labels and "Palm to target" in labels
     assert ("prop", "mute") in drawn and ("prop", "is_solo") in drawn
+
+
+def test_every_setting_is_described_bounded_and_defaults_match_the_core(bl):
+    bpy = bl.bpy
+    from painanim.settings import PainSettings
+
+    rna = bl.sub("operators.props").PAINANIM_PG_settings.bl_rna
+    core = PainSettings()
+    for name, prop in rna.properties.items():
+        if name in ("rna_type", "name"):
+            continue
+        assert prop.description, f"{name} has no description"
+        if prop.type in ("FLOAT", "INT") and not prop.is_hidden and getattr(prop, "array_length", 0) == 0:
+            assert prop.hard_min > -1e30 and prop.hard_max < 1e30 or prop.type == "INT", f"{name} is unbounded"
+        if name.endswith("_seconds") or name in ("pain_decay",):
+            assert prop.unit == "TIME_ABSOLUTE", f"{name} should show seconds"
+        if name in ("impact_point", "arc", "loop_delta", "loop_threshold"):
+            assert prop.unit == "LENGTH", f"{name} should show a length"
+        if hasattr(core, name) and prop.type in ("FLOAT", "INT", "ENUM") and getattr(prop, "array_length", 0) == 0:
+            default, want = prop.default, getattr(core, name)
+            if want is None:
+                continue   # "automatic" in the core: the panel has a use_* switch for it
+            same = default == want if prop.type == "ENUM" else abs(default - want) < 1e-6
+            assert same, f"{name}: panel default {default} != PainSettings default {want}"
