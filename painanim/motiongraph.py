@@ -67,6 +67,7 @@ TABU_SECONDS = 1.1                    # no jump onto a frame played within this 
 MIN_RUN_SECONDS = 0.25                # natural frames after a transition before the next
 MEAN_RUN_SECONDS = 0.75               # average length of a natural run
 END_TOLERANCE = 0.5                   # the walk may end this many d_threshold from its best end
+END_LEVELS = (0.0, 0.25, 0.5, 1.0, np.inf)  # ...a growing fraction of it, as endings fail
 BLEND_SECONDS = 0.1                   # transition blend length
 ROOT_SETTLE_SECONDS = 1.0             # ground offset eased back onto the source over this
 BLOCK_BYTES = 2 ** 20                  # one distance block (two are live): fits in cache
@@ -852,8 +853,9 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
     so the last frame shows that posture itself, not a blend.  The final approach is
     planned by forward and backward reachability of exact length over the last
     ``_plan_horizon`` steps.  When no such ending keeps the tabu, ends a little
-    farther from the best reachable one are accepted, a quarter, a half and at most all
-    of ``end_tolerance`` (default half of ``d_threshold``) farther.
+    farther from the best reachable one are accepted: a quarter, a half, all of
+    ``end_tolerance`` (default half of ``d_threshold``) farther, and as a last resort
+    any end (only walks too short to come back in time get there).
 
     Runs: after a transition the walk follows natural successors for at least
     ``min_run_seconds``, then leaves with a constant chance per frame so that runs
@@ -866,8 +868,8 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
     run ahead has no free way out; when the tabu still leaves no way out, the walk
     rolls back (one tabu window, then twice as far for each failure in a row) and walks
     again with fresh draws.  Only after ``max_backtracks`` roll-backs in a row (default
-    12) does it take the least recent tabu jump, counted as ``tabu_violations`` in the
-    info.
+    12), or ``max(4 max_backtracks, num_frames / 8)`` in all, does it take the least
+    recent tabu jump, counted as ``tabu_violations`` in the info.
 
     ``seed`` goes to ``numpy.random.default_rng``: the same graph, length and seed give
     the same frames.  Returns the frames ``(num_frames,)`` int64, or ``(frames, info)``
@@ -886,6 +888,7 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
     p_jump = 1.0 / max(1.0, (mean_run_seconds - min_run_seconds) * fps)
     end_run = max(2, int(round(BLEND_SECONDS * fps))) if end_run is None else max(0, int(end_run))
     budget = 12 if max_backtracks is None else int(max_backtracks)
+    total_budget = max(4 * budget, num_frames // 8)
     end_tolerance = END_TOLERANCE * g.d_threshold if end_tolerance is None else float(end_tolerance)
     weights_all = np.exp(-3.0 * g.costs / max(g.d_threshold, 1e-300))
     info = {"tabu_violations": 0, "backtracks": 0, "planned_steps": 0}
@@ -932,12 +935,13 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
         d_pre = end_dist[pre + tail]
         best = d_pre.min()
         back = np.zeros((rem - tail + 1, N), bool)
-        back[0, pre[d_pre <= best + end_tolerance * tolerance[0]]] = True
+        slack = np.inf if np.isinf(END_LEVELS[level]) else end_tolerance * END_LEVELS[level]
+        back[0, pre[d_pre <= best + slack]] = True
         for m in range(1, rem - tail + 1):
             back[m, src_of[back[m - 1][targets]]] = True
         info["planned_steps"] = rem
         info["best_end_distance"] = float(best)
-        info["end_tolerance"] = end_tolerance * tolerance[0]
+        info["end_tolerance"] = slack
         return tail, back
 
     def allowed(cur, rem):
@@ -985,7 +989,7 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
     last_visit[g.entry] = base
     horizon = _plan_horizon(num_frames - base - 1, N)
     retries, span, ok_until = 0, tabu, 0
-    tolerance = [0.0]  # fraction of end_tolerance in use; grows when an ending fails
+    level = 0  # index into END_LEVELS; grows when a planned ending fails
     while base + len(nodes) < num_frames:
         t = base + len(nodes)
         rem = num_frames - t  # steps still to take, this one included
@@ -995,7 +999,7 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
         e = choose(cur, t, rem, runs[-1])
         if e is not None and t >= ok_until:
             retries, span = 0, tabu  # past the dead end that caused the last roll-back
-        if e is None and retries < budget:
+        if e is None and retries < budget and info["backtracks"] < total_budget:
             # Roll back and walk again with fresh draws; each failure in a row looks
             # twice as far back for the choice that led here.
             if retries == 0:
@@ -1005,10 +1009,10 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
             t0 = max(base + 1, t - span)
             span = min(2 * span, num_frames)
             walk_to(t0)
-            if plan is not None and t0 < plan[0]:
+            if plan is not None and t0 <= plan[0]:
                 # The planned ending did not work out: allow ends a little farther.
                 plan = None
-                tolerance[0] = min(1.0, 2.0 * tolerance[0] or 0.25)
+                level = min(level + 1, len(END_LEVELS) - 1)
             continue
         if e is None:
             # Nothing worked: the jump whose target was played longest ago.
