@@ -50,13 +50,13 @@ def read_blender_motion(filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y
 
 def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", frame_start=1,
          fps_mode="KEEP", action_name="", rotation_mode="NATIVE", update_scene_range=True,
-         target=None, roles=None, report=print):
+         target=None, roles=None, target_roles=None, report=print):
     """Import ``filepath``; returns ``(object, action)``.
 
     Without ``target`` a new armature is built from the file.  With ``target`` (an
     armature object) the clip is put on it as a new slotted action: bones matched by
-    exact name first, then by bone role (``roles`` overrides single roles of the
-    file's skeleton), retargeted so each bone follows the source's orientation change;
+    exact name first, then by bone role (``roles`` / ``target_roles`` override single
+    roles of the file's skeleton / the armature: dicts role -> bone name), retargeted so each bone follows the source's orientation change;
     unmatched bones are reported, never fatal; the armature's rest pose, actions and
     NLA are not touched.  ``scale`` is "AUTO" or metres per file unit; ``fps_mode``
     one of FPS_MODES; ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as
@@ -71,7 +71,7 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     name = bpy.path.display_name_from_filepath(os.fspath(filepath))
     if target is not None:
         return _load_onto(context, target, motion, name, filepath, frame_start=frame_start,
-                          action_name=action_name, fps_mode=fps_mode, roles=roles,
+                          action_name=action_name, fps_mode=fps_mode, roles=roles, target_roles=target_roles,
                           update_scene_range=update_scene_range, report=report)
     created_ob = created_arm = created_action = None
     old_fps = (sc.render.fps, sc.render.fps_base)
@@ -108,14 +108,34 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     return ob, action
 
 
+def parse_role_overrides(text: str) -> dict:
+    """``"hand_r=RightHand, head=Head"`` -> ``{"hand_r": "RightHand", "head": "Head"}``."""
+    out = {}
+    for item in filter(None, (x.strip() for x in (text or "").split(","))):
+        role, sep, bone = item.partition("=")
+        if not sep or not role.strip():
+            raise ValueError(f"role override {item!r}: expected role=bone")
+        out[role.strip()] = bone.strip() or None
+    return out
+
+
 def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name, fps_mode, roles,
-               update_scene_range, report):
+               target_roles, update_scene_range, report):
     from ..painanim import retarget
+    from ..painanim import roles as _roles
 
     if ob.type != "ARMATURE":
         raise ValueError(f"{ob.name!r} is not an armature")
     rig = scene.rig_from_armature(ob)
-    on_rig = retarget.retarget(motion, rig.skeleton, source_roles=roles, target_up=rig.up, target_unit=rig.unit)
+    try:
+        src_map = _roles.detect(motion.skeleton, roles or None)
+        dst_map = _roles.detect(rig.skeleton, target_roles or None)
+    except KeyError as exc:
+        raise ValueError(f"role override: {exc.args[0]}") from None
+    report({"INFO"}, f"Bone roles: {name} matched the {src_map.rig} map, {ob.name} the {dst_map.rig} map"
+                     + (f"; no role for {', '.join(dst_map.unmapped[:10])}" if dst_map.unmapped else ""))
+    on_rig = retarget.retarget(motion, rig.skeleton, source_roles=src_map, target_roles=dst_map,
+                               target_up=rig.up, target_unit=rig.unit)
     unmatched = []
     for w in on_rig.warnings:
         if w.startswith(retarget.UNMATCHED_PREFIX):

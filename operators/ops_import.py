@@ -57,6 +57,16 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
                                              "(bones matched by name, then by role)")),
         default="NEW",
     )
+    source_roles: StringProperty(
+        name="File Roles", default="",
+        description="Override bone roles of the file's skeleton when retargeting, e.g. \"hand_r=RightHand, "
+                    "head=Head\" (roles: pelvis, spine_lower, spine_mid, chest, neck, head, clavicle_l, upper_arm_l, "
+                    "forearm_l, hand_l, thigh_l, shin_l, foot_l, toe_l and _r)",
+    )
+    target_roles: StringProperty(
+        name="Armature Roles", default="",
+        description="Override bone roles of the active armature when retargeting, e.g. \"forearm_l=arm_lower.L\"",
+    )
     update_scene_range: BoolProperty(
         name="Extend Scene Range", description="Extend the scene's end frame to the clip's last frame",
         default=True,
@@ -72,13 +82,16 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
                 self.report({"ERROR"}, "Target is Active Armature, but the active object is not an armature")
                 return {"CANCELLED"}
         try:
+            src_roles = bvh_import.parse_role_overrides(self.source_roles)
+            dst_roles = bvh_import.parse_role_overrides(self.target_roles)
             ob, action = bvh_import.load(
                 context, self.filepath,
                 scale="AUTO" if self.scale_mode == "AUTO" else self.scale,
                 axis_forward=self.axis_forward, axis_up=self.axis_up,
                 frame_start=self.frame_start, fps_mode=self.fps_mode,
                 action_name=self.action_name, rotation_mode=self.rotation_mode,
-                update_scene_range=self.update_scene_range, target=target, report=self.report,
+                update_scene_range=self.update_scene_range, target=target, roles=src_roles,
+                target_roles=dst_roles, report=self.report,
             )
         except (BvhError, OSError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
@@ -100,6 +113,10 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
         layout.prop(self, "rotation_mode")
         layout.prop(self, "action_name")
         layout.prop(self, "update_scene_range")
+        col = layout.column()
+        col.active = self.target == "ACTIVE"
+        col.prop(self, "source_roles")
+        col.prop(self, "target_roles")
 
 
 def menu_func_import(self, context):

@@ -82,3 +82,22 @@ def test_retarget_onto_active_armature(bl, capfd, clip):
     heads = scene.evaluated_heads(bpy.context, ob, frames + 1)
     order = [ob.pose.bones.find(n) for n in rig.skeleton.names]
     assert np.abs(heads[:, order] - motion.world_positions()[frames]).max() < 1e-4 * 1.8
+
+
+def test_roles_are_reported_and_can_be_overridden(bl, capfd):
+    bpy = bl.bpy
+    ob = _build_rig(bl)
+    path = mocap("cmu/cmu_131_01_start_walk_stop.bvh")
+    before = _state(ob)
+    with pytest.raises(RuntimeError, match="role override.*no_such_bone"):
+        bpy.ops.painanim.import_bvh(filepath=str(path), target="ACTIVE", target_roles="head=no_such_bone")
+    with pytest.raises(RuntimeError, match="expected role=bone"):
+        bpy.ops.painanim.import_bvh(filepath=str(path), target="ACTIVE", source_roles="head")
+    assert _state(ob) == before and "clip" not in bpy.data.actions
+    capfd.readouterr()
+    # A valid override (here one that agrees with the detection) imports as usual.
+    res = bpy.ops.painanim.import_bvh(filepath=str(path), target="ACTIVE", action_name="clip",
+                                      source_roles="head=Head")
+    assert res == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "matched the cmu map" in out and "the rigify map" in out
