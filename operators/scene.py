@@ -256,9 +256,11 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
         # offset (e.g. Bandai's Hips below a still joint_Root, on a rig from Blender).
         moved = np.abs(motion.translations - skel.offsets[None]).max(axis=(0, 2)) > 1e-9
         locations = [j for j in range(J) if skel.position_channels[j] or moved[j]]
+    joints = list(joints)
     B = rig.rest_q
     Binv = quat.conjugate(B)
-    basis = quat.mul(quat.mul(Binv[None], motion.rotations), B[None])
+    # Only the joints written: a layer of two arm bones converts two bones.
+    basis = quat.mul(quat.mul(Binv[None, joints], motion.rotations[:, joints]), B[None, joints])
     curves, cols, groups = [], [], []
     for j in locations:
         name = skel.names[j]
@@ -269,22 +271,28 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
             cols.append(loc[:, i])
             groups.append(name)
     modes = [rotation_mode] * J if isinstance(rotation_mode, str) else list(rotation_mode)
-    # Keep each bone's quaternion track continuous (no sign flips between frames), so
-    # interpolating between keys never takes the long way round.
-    basis = _continuous(basis)
-    for j in joints:
-        name = skel.names[j]
-        mode = modes[j]
+    values_of = {}
+    for mode in dict.fromkeys(modes[j] for j in joints):
+        ks = [k for k, j in enumerate(joints) if modes[j] == mode]
+        q = basis[:, ks]
         if mode == "QUATERNION":
-            path, vals = _bone_path(name, "rotation_quaternion"), basis[:, j]
+            # Continuous tracks (no sign flips between frames), so interpolating
+            # between keys never takes the long way round.
+            vals = _continuous(q)
         elif mode == "AXIS_ANGLE":
-            ang = quat.angle(basis[:, j])
-            axis = basis[:, j, 1:] * np.sign(basis[:, j, :1])
+            ang = quat.angle(q)
+            axis = q[..., 1:] * np.sign(q[..., :1])
             n = np.linalg.norm(axis, axis=-1, keepdims=True)
             axis = np.where(n > 1e-12, axis / np.maximum(n, 1e-12), [0.0, 1.0, 0.0])
-            path, vals = _bone_path(name, "rotation_axis_angle"), np.concatenate((ang[:, None], axis), axis=1)
+            vals = np.concatenate((ang[..., None], axis), axis=-1)
         else:
-            path, vals = _bone_path(name, "rotation_euler"), euler_xyz(basis[:, j], mode)
+            vals = euler_xyz(q, mode)
+        for col, k in enumerate(ks):
+            values_of[k] = vals[:, col]
+    prop = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
+    for k, j in enumerate(joints):
+        name = skel.names[j]
+        path, vals = _bone_path(name, prop.get(modes[j], "rotation_euler")), values_of[k]
         for i in range(vals.shape[1]):
             curves.append((path, i))
             cols.append(vals[:, i])
@@ -303,7 +311,7 @@ def _continuous(q: np.ndarray) -> np.ndarray:
 
 
 def euler_xyz(q: np.ndarray, mode: str) -> np.ndarray:
-    """Blender ``rotation_euler`` values (x, y, z) for rotation mode ``mode``, continuous.
+    """Blender ``rotation_euler`` values ``(F, ..., 3)`` for rotation mode ``mode``, continuous.
 
     Blender's mode "ABC" applies A first, i.e. ``R = R_C R_B R_A``; the core's order
     string is the reverse.  Angles are unwrapped along frames, and where the other
@@ -312,11 +320,11 @@ def euler_xyz(q: np.ndarray, mode: str) -> np.ndarray:
     """
     order = mode[::-1]
     ang = quat.to_euler(q, order)                      # in `order` axis order
-    alt = np.stack((ang[:, 0] + np.pi, np.pi - ang[:, 1], ang[:, 2] + np.pi), axis=1)
+    alt = np.stack((ang[..., 0] + np.pi, np.pi - ang[..., 1], ang[..., 2] + np.pi), axis=-1)
     ang = _compat_sequence(ang, alt)
     out = np.empty_like(ang)
     for i, axis in enumerate(order):
-        out[:, "XYZ".index(axis)] = ang[:, i]
+        out[..., "XYZ".index(axis)] = ang[..., i]
     return out
 
 
@@ -335,12 +343,12 @@ def _compat_sequence(ang: np.ndarray, alt: np.ndarray) -> np.ndarray:
     """
     if len(ang) == 0:
         return ang
-    stay = np.abs(_wrapped(ang[1:] - ang[:-1])).sum(axis=1)
-    switch = np.abs(_wrapped(alt[1:] - ang[:-1])).sum(axis=1)
-    first = np.abs(_wrapped(alt[0])).sum() < np.abs(_wrapped(ang[0])).sum()
-    use_alt = np.concatenate(([first], switch < stay))
-    use_alt = np.cumsum(use_alt) % 2 == 1
-    chosen = np.where(use_alt[:, None], alt, ang)
+    stay = np.abs(_wrapped(ang[1:] - ang[:-1])).sum(axis=-1)
+    switch = np.abs(_wrapped(alt[1:] - ang[:-1])).sum(axis=-1)
+    first = np.abs(_wrapped(alt[0])).sum(axis=-1) < np.abs(_wrapped(ang[0])).sum(axis=-1)
+    use_alt = np.concatenate((first[None], switch < stay), axis=0)
+    use_alt = np.cumsum(use_alt, axis=0) % 2 == 1
+    chosen = np.where(use_alt[..., None], alt, ang)
     return np.unwrap(chosen, axis=0)
 
 

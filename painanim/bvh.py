@@ -59,7 +59,9 @@ class _Lines:
 
     def __init__(self, path, text):
         self.path = path
-        self.raw = _LINE_END.split(text)
+        # Only CR, LF and CRLF end a line (str.splitlines also splits at form feeds and
+        # \x85); plain LF files take the fast path.
+        self.raw = text.split("\n") if "\r" not in text else _LINE_END.split(text)
         if self.raw and self.raw[-1] == "":
             self.raw.pop()  # text after the last line end, none
         self.pos = 0  # index into self.raw
@@ -275,24 +277,19 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
     # Motion lines: the rest of the file, blank lines skipped.
     first = lines.pos
     raw = lines.raw[first:]
-    # Counted per line: the total alone let a line one value short pass when another
-    # line had one too many, shifting every channel after it.
-    counts = np.array([len(s.split()) for s in raw], dtype=np.int64)
-    keep = np.flatnonzero(counts).tolist()
+    keep = [i for i, s in enumerate(raw) if s.strip()]
     n_frames = len(keep)
     if n_frames == 0:
         raise BvhError(path, lines.nraw + 1, "expected at least one frame of motion data, found none")
-    body = "\n".join(raw[i] for i in keep)
     values = None
-    try:
-        with warnings.catch_warnings():
-            # numpy 1.x only warns (and stops early) on a token it cannot read.
-            warnings.simplefilter("error", DeprecationWarning)
-            values = np.fromstring(body, dtype=float, sep=" ")
-    except (ValueError, DeprecationWarning):
-        pass
-    if (values is None or values.size != n_frames * column or np.any(counts[keep] != column)
-            or not np.isfinite(values).all()):
+    if column:
+        try:
+            # numpy's C reader checks that every line has the same number of values (a
+            # total count alone lets a short line and a long one cancel out).
+            values = np.loadtxt([raw[i] for i in keep], dtype=float, comments=None, ndmin=2)
+        except ValueError:
+            values = None
+    if values is None or values.shape != (n_frames, column) or not np.isfinite(values).all():
         # Slow path: says which line is wrong, and reads what float() reads but numpy
         # does not ("1_0"), as Blender's importer would.
         values = np.array([_floats(lines, raw[i].split(), first + i + 1, column, "one frame of channel values")
