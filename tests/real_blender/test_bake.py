@@ -140,3 +140,28 @@ def test_bake_without_armature_is_refused(bpy):
     with pytest.raises(RuntimeError):
         bpy.ops.painanim.bake_pain()
     assert _armatures(bpy) == []
+
+
+def test_the_other_operators_run(bpy):
+    """Blend Clips, Partial Blend, Build Hurt Loop and Set Impact from Cursor in 5.2."""
+    ob = _load(bpy)
+    p = ob.painanim
+    walk, reac = p.walk_action.name, p.reaction_action.name
+    for op in ("painanim.blend_clips", "painanim.partial_blend", "painanim.build_hurt_loop",
+               "painanim.set_impact_from_cursor"):
+        require_operator(bpy, op)
+    assert bpy.ops.painanim.blend_clips(action_a=walk, action_b=reac, frame_a=60, frame_b=600, blend_frames=10,
+                                        result_name="rb blend") == {"FINISHED"}
+    assert bpy.ops.painanim.partial_blend(action_a=walk, action_b=reac, regions={"right_arm"},
+                                          result_name="rb partial") == {"FINISHED"}
+    assert bpy.ops.painanim.build_hurt_loop(seconds=4.0, seed=1, result_name="rb loop") == {"FINISHED"}
+    for name, frames in (("rb loop", 120),):
+        act = bpy.data.actions[name]
+        assert int(act.frame_range[1] - act.frame_range[0]) + 1 == frames
+    assert "rb blend" in bpy.data.actions and "rb partial" in bpy.data.actions
+    bpy.context.scene.frame_set(1)
+    head = ob.pose.bones["Head"]
+    bpy.context.scene.cursor.location = ob.matrix_world @ head.head
+    assert bpy.ops.painanim.set_impact_from_cursor() == {"FINISHED"}
+    assert p.use_impact_point and p.impact_bone == "Head"
+    assert np.linalg.norm(np.array(p.impact_point)) < 1e-4
