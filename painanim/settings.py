@@ -57,10 +57,14 @@ class PainSettings:
     theta_upper: float = 0.2
     """Below this pain the upper body returns to the walk and the hand lets go."""
     stationary_seconds: Optional[float] = None
-    """Length of the hurt loop (s); None: until the pain falls to ``theta_lower``
-    (time measured from the end of the impact stage)."""
+    """Length of the hurt loop (s); None: from the end of the impact stage until the
+    pain P(t) (t from the hit) falls to ``theta_lower``, at least ``min_loop_seconds``."""
+    min_loop_seconds: float = 1.0
+    """Shortest hurt loop when its length comes from the pain (s): a reaction that takes
+    longer than the pain to come to rest still rests this long."""
     min_lower_return_seconds: float = 1.0
-    """Shortest time the lower body walks while the upper body still hurts (s)."""
+    """Shortest time the lower body walks while the upper body still hurts (s); else
+    the lower return lasts until the pain falls to ``theta_upper``."""
 
     # -- blending (§6) -------------------------------------------------------------------
     blend_curve: str = "ease_in_out"
@@ -74,12 +78,16 @@ class PainSettings:
     walk_restart_seconds: float = 1.5
     """How slowly the walk restarts: time for the walk's playback speed to ramp from 0
     to full (s)."""
+    final_walk_seconds: float = 2.0
+    """Plain walk at the end of the result, after the upper body is back and the hand
+    has let go (s)."""
 
     # -- the hand (§7) -------------------------------------------------------------------
     hand_delay_seconds: float = 0.15
     """From the start of the impact stage to the start of the reach (s)."""
     hand_seconds: float = 0.5
-    """t_hand, duration of the reach and of the release (s)."""
+    """t_hand, duration of the reach and of the release (s); the pipeline makes either
+    longer where the arm would otherwise move much faster than the body around it."""
     hand_curve: str = "ease_in_out"
     """Curve of the reach and release."""
     arc: Optional[tuple] = None
@@ -93,7 +101,12 @@ class PainSettings:
     loop_threshold: Optional[float] = None
     """d_threshold for motion-graph transitions (posture distance); None: automatic."""
     loop_blend_frames: int = 6
-    """Frames blended at each motion-graph transition."""
+    """Frames blended at each motion-graph transition (at least ``loop_blend_seconds``
+    worth of frames)."""
+    loop_blend_seconds: float = 0.2
+    """Shortest blend at a motion-graph transition (s), whatever the frame rate (6
+    frames are 0.2 s at 30 fps but 0.06 s at 100 fps, where they pop); 0: exactly
+    ``loop_blend_frames``."""
     seed: int = 0
     """Random seed of the motion-graph walk (same seed, same frames)."""
 
@@ -125,7 +138,8 @@ class PainSettings:
         if not (0 < self.theta_upper < self.theta_lower):
             bad("theta_upper", "must satisfy 0 < theta_upper < theta_lower")
         for name in ("approach_seconds", "blend_seconds", "return_seconds", "walk_restart_seconds",
-                     "hand_seconds", "hand_delay_seconds", "min_lower_return_seconds"):
+                     "hand_seconds", "hand_delay_seconds", "min_lower_return_seconds", "min_loop_seconds",
+                     "final_walk_seconds", "loop_blend_seconds"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v >= 0):
                 bad(name, "must be a non-negative number of seconds")
