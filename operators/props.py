@@ -79,6 +79,13 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
                             description="First frame of the reaction action's stationary stretch to loop")
     loop_end: IntProperty(name="Loop End", default=100, min=-1048574, max=1048574,
                           description="Last frame of the reaction action's stationary stretch to loop")
+    use_walk_range: BoolProperty(
+        name="Walk Range", default=False,
+        description="Use only the given frames of the walk action (off: its longest steady walking stretch)")
+    walk_start: IntProperty(name="Walk Start", default=1, min=-1048574, max=1048574,
+                            description="First frame of the walk action to use")
+    walk_end: IntProperty(name="Walk End", default=250, min=-1048574, max=1048574,
+                          description="Last frame of the walk action to use")
     frame_start: IntProperty(
         name="Start Frame", default=1, min=-1048574, max=1048574,
         description="Scene frame where the baked timeline starts")
@@ -95,6 +102,11 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
         soft_min=-1.0, soft_max=1.0,
         description="Point of impact in the impact bone's rest frame (armature axes, relative to the bone's head); "
                     "set it from the 3D cursor with Set Impact from Cursor")
+    use_head_radius: BoolProperty(name="Custom Head Radius", default=False,
+                                  description="Use the head radius below (off: from the head bone's length)")
+    head_radius: FloatProperty(
+        name="Head Radius", default=0.1, min=0.01, max=1.0, unit="LENGTH",
+        description="Radius of the head, where the rear-surface impact point lies (metres)")
     hand: EnumProperty(name="Hand", items=HAND_ITEMS, default="right",
                        description="Which hand reaches for the impact point")
 
@@ -117,6 +129,15 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
     stationary_seconds: FloatProperty(
         name="Loop Time", default=4.0, min=0.1, max=3600.0, soft_max=60.0, unit="TIME_ABSOLUTE",
         description="How long the character stays in the hurt loop, in seconds")
+    min_loop_seconds: FloatProperty(
+        name="Shortest Loop", default=1.0, min=0.0, max=600.0, soft_max=10.0, unit="TIME_ABSOLUTE",
+        description="Shortest hurt loop when its length comes from the pain, in seconds")
+    min_lower_return_seconds: FloatProperty(
+        name="Shortest Limp", default=1.0, min=0.0, max=600.0, soft_max=10.0, unit="TIME_ABSOLUTE",
+        description="Shortest time the legs walk while the upper body still hurts, in seconds")
+    final_walk_seconds: FloatProperty(
+        name="Final Walk", default=2.0, min=0.0, max=600.0, soft_max=10.0, unit="TIME_ABSOLUTE",
+        description="Plain walk at the end, after the hand has let go, in seconds")
     approach_seconds: FloatProperty(
         name="Approach", default=1.5, min=0.0, max=600.0, soft_max=10.0, unit="TIME_ABSOLUTE",
         description="Walking before the hit, in seconds")
@@ -162,6 +183,9 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
     loop_threshold: FloatProperty(
         name="Threshold", default=0.5, min=0.0, max=1000.0, soft_max=10.0, unit="LENGTH",
         description="Motion-graph transitions between postures closer than this (summed over joints, metres)")
+    loop_blend_seconds: FloatProperty(
+        name="Transition Blend", default=0.2, min=0.0, max=5.0, soft_max=1.0, unit="TIME_ABSOLUTE",
+        description="Blend at each motion-graph transition of the hurt loop, in seconds")
     seed: IntProperty(name="Seed", default=0, min=0, description="Random seed of the hurt loop")
 
     # -- output -----------------------------------------------------------------------------
@@ -181,12 +205,16 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
             return {}
 
 
-def to_pain_settings(props, fps: float, *, reaction_frame0: int, loop_frame0: int = None):
+def to_pain_settings(props, fps: float, *, reaction_frame0: int = None, walk_frame0: int = None):
     """A ``PainSettings`` from the armature's properties.
 
-    ``reaction_frame0`` is the scene frame of the reaction motion's frame 0, so action
-    frames become clip frames.
+    ``reaction_frame0`` / ``walk_frame0`` are the scene frames of the clips' frame 0
+    (default: the first key of each action), so action frames become clip frames.
     """
+    if reaction_frame0 is None:
+        reaction_frame0 = int(round(props.reaction_action.frame_range[0])) if props.reaction_action else 0
+    if walk_frame0 is None:
+        walk_frame0 = int(round(props.walk_action.frame_range[0])) if props.walk_action else 0
     from ..painanim.settings import PainSettings
 
     s = PainSettings(
@@ -197,12 +225,19 @@ def to_pain_settings(props, fps: float, *, reaction_frame0: int, loop_frame0: in
                         if props.use_reaction_range else None),
         loop_range=((props.loop_start - reaction_frame0, props.loop_end - reaction_frame0)
                     if props.use_loop_range else None),
+        walk_range=((props.walk_start - walk_frame0, props.walk_end - walk_frame0)
+                    if props.use_walk_range else None),
         approach_seconds=props.approach_seconds,
         pain_strength=props.pain_strength,
         pain_decay=props.pain_decay,
         theta_lower=props.theta_lower,
         theta_upper=props.theta_upper,
         stationary_seconds=props.stationary_seconds if props.use_stationary_time else None,
+        min_loop_seconds=props.min_loop_seconds,
+        min_lower_return_seconds=props.min_lower_return_seconds,
+        final_walk_seconds=props.final_walk_seconds,
+        loop_blend_seconds=props.loop_blend_seconds,
+        head_radius=props.head_radius if props.use_head_radius else None,
         blend_curve=props.blend_curve,
         blend_seconds=props.blend_seconds,
         align=props.align,

@@ -64,6 +64,12 @@ class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
         layout.use_property_split = True
         layout.prop(p, "walk_action")
         layout.prop(p, "reaction_action")
+        row = layout.row(heading="Walk Range")
+        row.prop(p, "use_walk_range", text="")
+        sub = row.row(align=True)
+        sub.active = p.use_walk_range
+        sub.prop(p, "walk_start", text="")
+        sub.prop(p, "walk_end", text="")
         row = layout.row(heading="Reaction Range")
         row.prop(p, "use_reaction_range", text="")
         sub = row.row(align=True)
@@ -87,6 +93,11 @@ class PAINANIM_PT_impact(_SubPanel, bpy.types.Panel):
         col.active = p.use_impact_point
         col.prop(p, "impact_point")
         layout.operator("painanim.set_impact_from_cursor", icon="PIVOT_CURSOR")
+        row = layout.row(heading="Head Radius")
+        row.prop(p, "use_head_radius", text="")
+        sub = row.row()
+        sub.active = p.use_head_radius
+        sub.prop(p, "head_radius", text="")
         layout.prop(p, "hand")
 
 
@@ -109,8 +120,11 @@ class PAINANIM_PT_timing(_SubPanel, bpy.types.Panel):
         sub = row.row()
         sub.active = p.use_stationary_time
         sub.prop(p, "stationary_seconds", text="")
+        layout.prop(p, "min_loop_seconds")
+        layout.prop(p, "min_lower_return_seconds")
         layout.prop(p, "approach_seconds")
         layout.prop(p, "walk_restart_seconds")
+        layout.prop(p, "final_walk_seconds")
 
 
 class PAINANIM_PT_blending(_SubPanel, bpy.types.Panel):
@@ -167,6 +181,7 @@ class PAINANIM_PT_loop(_SubPanel, bpy.types.Panel):
             sub = row.row()
             sub.active = getattr(p, flag)
             sub.prop(p, name, text="")
+        layout.prop(p, "loop_blend_seconds")
         layout.prop(p, "seed")
         layout.operator("painanim.build_hurt_loop", icon="FILE_REFRESH")
 
