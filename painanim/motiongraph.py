@@ -922,9 +922,12 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
         reach = [np.zeros(N, bool)]
         reach[0][cur] = True
         for _ in range(rem):
+            if len(reach) > 1 and reach[-1] is reach[-2]:
+                reach.append(reach[-1])     # a fixed point: every later step is the same set
+                continue
             nxt = np.zeros(N, bool)
             nxt[targets[reach[-1][src_of]]] = True
-            reach.append(nxt)
+            reach.append(reach[-1] if np.array_equal(nxt, reach[-1]) else nxt)
         # The longest natural tail (up to end_run) some reachable end allows.
         for tail in range(min(end_run, rem), -1, -1):
             pre = np.nonzero(reach[rem - tail] & (walker.run_end - np.arange(N) >= tail))[0]
@@ -938,6 +941,9 @@ def random_walk(graph: MotionGraph, num_frames: int, seed=0, *, tabu_seconds: fl
         slack = np.inf if np.isinf(END_LEVELS[level]) else end_tolerance * END_LEVELS[level]
         back[0, pre[d_pre <= best + slack]] = True
         for m in range(1, rem - tail + 1):
+            if m > 1 and np.array_equal(back[m - 1], back[m - 2]):
+                back[m:] = back[m - 1]      # a fixed point: the rest are the same set
+                break
             back[m, src_of[back[m - 1][targets]]] = True
         info["planned_steps"] = rem
         info["best_end_distance"] = float(best)
