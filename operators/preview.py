@@ -75,10 +75,10 @@ def build_proxy(context, ob):
     cam[PROXY_TAG] = 1
     context.scene.collection.objects.link(cam)
     root = ob.data.bones[0].name
-    # Side view: camera 4 m to the side at chest height, looking slightly down,
+    # Side view: camera 4.6 m to the side at chest height, looking slightly down,
     # following the root on the ground plane only.
-    cam.location = (4.0, 0.0, 1.3)
-    cam.rotation_euler = (np.radians(84), 0.0, np.radians(90))
+    cam.location = (4.6, 0.0, 1.25)
+    cam.rotation_euler = (np.radians(85), 0.0, np.radians(90))
     con = cam.constraints.new("COPY_LOCATION")
     con.target = ob
     con.subtarget = root
@@ -158,7 +158,7 @@ def contact_sheet(context, ob, path, frames, labels, *, columns=4, width=480, he
     text_data.size = 0.22
     cam = scene.camera
     text.parent = cam
-    text.location = (-1.52, 0.70, -3.0)
+    text.location = (-1.40, 0.64, -3.0)
     objs.append(text)
     old = (scene.frame_current, scene.render.filepath)
     tiles = []
