@@ -268,23 +268,44 @@ class Motion:
         return float(np.ptp(pts, axis=0).max())
 
 
+_LEVELS: dict = {}
+
+
+def _levels(parents: np.ndarray) -> list:
+    """Joints grouped by depth below the root (parents first): ``[(joints, their parents)]``."""
+    key = parents.tobytes()
+    out = _LEVELS.get(key)
+    if out is None:
+        depth = np.zeros(len(parents), dtype=np.int64)
+        for j in range(len(parents)):
+            if parents[j] >= 0:
+                depth[j] = depth[parents[j]] + 1
+        out = [(np.nonzero(depth == d)[0], parents[depth == d]) for d in range(1, int(depth.max()) + 1)]
+        if len(_LEVELS) > 256:
+            _LEVELS.clear()
+        _LEVELS[key] = out
+    return out
+
+
 def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:
     """World positions and rotations from local translations and rotations.
 
     ``parents (J,)`` with parents before children; ``translations (F, J, 3)``;
     ``rotations (F, J, 4)``.  Returns ``(positions (F, J, 3), rotations (F, J, 4))``.
+    All joints of one depth are done together, so the cost is a few array operations
+    per level of the hierarchy, not per joint.
     """
+    parents = np.asarray(parents, dtype=np.int64)
     F, J = rotations.shape[:2]
     pos = np.empty((F, J, 3))
     rot = np.empty((F, J, 4))
-    for j in range(J):
-        p = parents[j]
-        if p < 0:
-            pos[:, j] = translations[:, j]
-            rot[:, j] = rotations[:, j]
-        else:
-            pos[:, j] = pos[:, p] + quat.rotate(rot[:, p], translations[:, j])
-            rot[:, j] = quat.mul(rot[:, p], rotations[:, j])
+    roots = parents < 0
+    pos[:, roots] = translations[:, roots]
+    rot[:, roots] = rotations[:, roots]
+    for joints, par in _levels(parents):
+        prot = rot[:, par]
+        pos[:, joints] = pos[:, par] + quat.rotate(prot, translations[:, joints])
+        rot[:, joints] = quat.mul(prot, rotations[:, joints])
     return pos, rot
 
 
