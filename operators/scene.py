@@ -207,8 +207,8 @@ def new_action(name: str, slot_name: str, *, owned=True):
 def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, groups=None) -> None:
     """Write keys for many F-curves at once.
 
-    ``curves`` is a list of ``(data_path, index)``, ``values (K, C)`` one column per
-    curve, ``frames (K,)`` the key times; ``groups`` an optional group name per curve.
+    ``curves`` is a list of ``(data_path, index)``, ``values`` one column per curve
+    (``(K, C)`` array, or a list of C arrays ``(K,)``), ``frames (K,)`` the key times; ``groups`` an optional group name per curve.
     Keys are LINEAR, written with ``keyframe_points.add`` + ``foreach_set``.
     """
     frames = np.asarray(frames, dtype=np.float32)
@@ -216,7 +216,8 @@ def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, 
     co = np.empty((K, 2), dtype=np.float32)
     co[:, 0] = frames
     interp = np.full(K, LINEAR, dtype=np.int32)
-    values = np.asarray(values, dtype=np.float32)
+    if isinstance(values, np.ndarray):
+        values = values.T            # one row per curve
     group_cache = {}
     for c, (path, index) in enumerate(curves):
         fc = channelbag.fcurves.new(path, index=index)
@@ -228,7 +229,7 @@ def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, 
             fc.group = g
         kp = fc.keyframe_points
         kp.add(K)
-        co[:, 1] = values[:, c]
+        co[:, 1] = values[c]
         kp.foreach_set("co", co.ravel())
         kp.foreach_set("interpolation", interp)
         fc.update()
@@ -241,7 +242,7 @@ def _bone_path(name: str, prop: str) -> str:
 def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rotation_mode="QUATERNION"):
     """Convert a core Motion on ``rig.skeleton`` into pose-bone channel arrays.
 
-    Returns ``(curves, values, groups)`` ready for :func:`write_curves`: quaternion
+    Returns ``(curves, columns, groups)`` ready for :func:`write_curves`: quaternion
     (or Euler, see ``rotation_mode``) curves for ``joints`` (default all) and location
     curves for ``locations`` (default the joints with position channels or whose
     translation moves).
@@ -297,8 +298,7 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
             curves.append((path, i))
             cols.append(vals[:, i])
             groups.append(name)
-    values = np.stack(cols, axis=1) if cols else np.zeros((motion.num_frames, 0))
-    return curves, values, groups
+    return curves, cols, groups
 
 
 def _continuous(q: np.ndarray) -> np.ndarray:
@@ -343,7 +343,11 @@ def _compat_sequence(ang: np.ndarray, alt: np.ndarray) -> np.ndarray:
     """
     if len(ang) == 0:
         return ang
-    stay = np.abs(_wrapped(ang[1:] - ang[:-1])).sum(axis=-1)
+    steps = _wrapped(ang[1:] - ang[:-1])
+    if len(steps) == 0 or (np.abs(steps).max() < 1.0 and np.abs(ang[0]).sum() <= np.abs(_wrapped(alt[0])).sum()):
+        # No frame comes near a flip (the usual case): unwrapping is all it takes.
+        return ang[0] + np.concatenate((np.zeros_like(ang[:1]), np.cumsum(steps, axis=0)))
+    stay = np.abs(steps).sum(axis=-1)
     switch = np.abs(_wrapped(alt[1:] - ang[:-1])).sum(axis=-1)
     first = np.abs(_wrapped(alt[0])).sum(axis=-1) < np.abs(_wrapped(ang[0])).sum(axis=-1)
     use_alt = np.concatenate((first[None], switch < stay), axis=0)
