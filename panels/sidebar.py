@@ -253,12 +253,5 @@ classes = (
     PAINANIM_PT_tracks,
 )
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+# Registered in order, unregistered in reverse; errors propagate.
+register, unregister = bpy.utils.register_classes_factory(classes)
