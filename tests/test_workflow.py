@@ -381,3 +381,15 @@ def test_every_setting_is_described_bounded_and_defaults_match_the_core(bl):
     shown = set(rna.properties.keys()) | {k for k, v in as_range.items() if v in rna.properties}
     missing = {f.name for f in fields(PainSettings)} - shown - scene_decides
     assert missing == set(), f"PainSettings fields with no panel setting: {sorted(missing)}"
+
+
+def test_overlay_shows_the_baked_impact_point_on_the_head(bl, baked):
+    ob, _ = baked
+    bpy = bl.bpy
+    overlay = bl.sub("panels.overlay")
+    hold = next(s for s in ob.painanim.stages if s.name == "hand_hold")
+    for f in (hold.frame_start, (hold.frame_start + hold.frame_end) // 2):
+        bpy.context.scene.frame_set(f)
+        point = overlay.impact_world_point(ob)
+        head = np.array(ob.pose.bones["Head"].head)
+        assert point is not None and 0.02 < np.linalg.norm(point - head) < 0.25
