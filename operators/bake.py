@@ -126,6 +126,17 @@ def _store(ob, result, frame_start: int) -> None:
     props = getattr(ob, "painanim", None)
     if props is None:
         return
+    # Show the ranges the bake chose by itself, so ticking a range's box starts from them
+    # (clip frames at the scene's rate, from each action's first key).
+    rep = result.report
+    for flag, first, last, key, action in (
+            ("use_walk_range", "walk_start", "walk_end", "walk_range", props.walk_action),
+            ("use_reaction_range", "reaction_start", "reaction_end", "reaction_range", props.reaction_action),
+            ("use_loop_range", "loop_start", "loop_end", "loop_range", props.reaction_action)):
+        if not getattr(props, flag) and rep.get(key) is not None and action is not None:
+            f0 = int(round(action.frame_range[0]))
+            setattr(props, first, f0 + int(rep[key][0]))
+            setattr(props, last, f0 + int(rep[key][1]))
     props.stages.clear()
     for name, first, last in result.stages:
         item = props.stages.add()

@@ -64,18 +64,15 @@ class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
         layout.use_property_split = True
         layout.prop(p, "walk_action")
         layout.prop(p, "reaction_action")
-        row = layout.row(heading="Walk Range")
-        row.prop(p, "use_walk_range", text="")
-        sub = row.row(align=True)
-        sub.active = p.use_walk_range
-        sub.prop(p, "walk_start", text="")
-        sub.prop(p, "walk_end", text="")
-        row = layout.row(heading="Reaction Range")
-        row.prop(p, "use_reaction_range", text="")
-        sub = row.row(align=True)
-        sub.active = p.use_reaction_range
-        sub.prop(p, "reaction_start", text="")
-        sub.prop(p, "reaction_end", text="")
+        col = layout.column(heading="Frames")
+        for flag, first, last, text in (("use_walk_range", "walk_start", "walk_end", "Walk"),
+                                        ("use_reaction_range", "reaction_start", "reaction_end", "Reaction")):
+            row = col.row(align=True)
+            row.prop(p, flag, text=text)
+            sub = row.row(align=True)
+            sub.active = getattr(p, flag)
+            sub.prop(p, first, text="")
+            sub.prop(p, last, text="")
         layout.prop(p, "frame_start")
 
 
@@ -169,7 +166,7 @@ class PAINANIM_PT_loop(_SubPanel, bpy.types.Panel):
         ob, p = _settings(context)
         layout = self.layout
         layout.use_property_split = True
-        row = layout.row(heading="Loop Range")
+        row = layout.row(heading="Frames")
         row.prop(p, "use_loop_range", text="")
         sub = row.row(align=True)
         sub.active = p.use_loop_range

@@ -393,3 +393,17 @@ def test_overlay_shows_the_baked_impact_point_on_the_head(bl, baked):
         point = overlay.impact_world_point(ob)
         head = np.array(ob.pose.bones["Head"].head)
         assert point is not None and 0.02 < np.linalg.norm(point - head) < 0.25
+
+
+def test_bake_shows_the_ranges_it_chose_and_locking_them_gives_the_same_bake(bl, baked):
+    ob, _ = baked
+    bpy = bl.bpy
+    p = ob.painanim
+    rep = p.report_dict()
+    f0 = int(round(p.reaction_action.frame_range[0]))
+    assert (p.loop_start - f0, p.loop_end - f0) == tuple(rep["loop_range"])
+    assert (p.reaction_start - f0, p.reaction_end - f0) == tuple(rep["reaction_range"])
+    stages = [(s.name, s.frame_start, s.frame_end) for s in p.stages]
+    p.use_loop_range = p.use_reaction_range = p.use_walk_range = True
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    assert [(s.name, s.frame_start, s.frame_end) for s in p.stages] == stages
