@@ -16,10 +16,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
-MOCAP = SHARED / "mocap"
-SAMPLES = REPO / "sample_bvh"
+from clips import MOCAP, REPO, SAMPLES, mocap  # noqa: F401  (test files import these from here)
 
 # Must be set before bpy is first imported anywhere in this process.
 _USER_DIR = tempfile.mkdtemp(prefix="painanim_user_")
@@ -37,12 +34,6 @@ def all_bvh_files():
     files = sorted(MOCAP.glob("*/*.bvh")) + sorted(SAMPLES.glob("*.bvh"))
     assert files, f"no BVH files found under {MOCAP} or {SAMPLES}"
     return files
-
-
-def mocap(rel: str) -> Path:
-    p = MOCAP / rel
-    assert p.exists(), f"missing shared clip {p}"
-    return p
 
 
 class _Blender:

@@ -1,23 +1,12 @@
 """Aligned blends and partial blends (paper §6.1-§6.3, algorithms.md §2-§3) on real clips."""
 
-import warnings
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from painanim import blend, bvh, curves, quat, roles, space
+from clips import read_clip as _read
+from painanim import blend, curves, quat, roles, space
 from painanim.motion import Motion, Skeleton, rest_translations
 
-MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "mocap"
-
-
-def _read(rel):
-    path = MOCAP / rel
-    assert path.exists(), f"missing shared clip {path}"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the boxing clip's frame-count warning
-        return bvh.read(path)
 
 
 @pytest.fixture(scope="module")

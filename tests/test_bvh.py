@@ -10,6 +10,7 @@ clips are every file in ../shared/mocap and sample_bvh/.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import re
 import warnings
@@ -18,12 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from clips import MOCAP, SAMPLES, clip_warnings, read_clip
 from painanim import bvh, quat
 from painanim.motion import Motion, Skeleton
 
-REPO = Path(__file__).resolve().parents[1]
-MOCAP = REPO.parent / "shared" / "mocap"
-SAMPLES = REPO / "sample_bvh"
 REAL_FILES = sorted(MOCAP.glob("*/*.bvh")) + sorted(SAMPLES.glob("*.bvh"))
 ORDERS = ["".join(p) for p in itertools.permutations("XYZ")]
 
@@ -533,17 +532,11 @@ FACTS = {
     "bandai_d1_byebye_wave": (22, 121, 30.0, 5),
 }
 
-_CACHE = {}
 
-
+@functools.cache
 def real(path):
-    if path not in _CACHE:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            m = bvh.read(path)
-        _CACHE[path] = (m, [str(w.message) for w in caught if issubclass(w.category, bvh.BvhWarning)],
-                        ref_of(path))
-    return _CACHE[path]
+    """(the shared read of the file, the BvhWarnings that read issued, its 4x4 reference)."""
+    return read_clip(path), clip_warnings(path), ref_of(path)
 
 
 @pytest.mark.parametrize("path", REAL_FILES, ids=lambda p: p.stem)

@@ -1,23 +1,12 @@
 """The hand to the impact point (paper §7, algorithms.md §4): two-bone IK, reach profile,
 impact target, palm contact, on the Bandai, CMU and assimp skeletons."""
 
-import warnings
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from painanim import blend, bvh, ik, quat, roles, space
+from clips import read_clip as _read
+from painanim import blend, ik, quat, roles, space
 
-MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "mocap"
-
-
-def _read(rel):
-    path = MOCAP / rel
-    assert path.exists(), f"missing shared clip {path}"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the boxing clip's frame-count warning
-        return bvh.read(path)
 
 
 @pytest.fixture(scope="module")

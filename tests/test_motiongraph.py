@@ -8,16 +8,14 @@ from the output Motion, not read from the report.
 
 import time
 import tracemalloc
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from painanim import bvh, quat, resample, space
+from clips import MOCAP, read_clip as _read
+from painanim import quat, resample, space
 from painanim import motiongraph as mg
 
-MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "mocap"
 BOXING = MOCAP / "assimp" / "boxing_hit_stagger_fall_getup.bvh"
 CMU = MOCAP / "cmu" / "cmu_131_01_start_walk_stop.bvh"
 WAVE = MOCAP / "bandai" / "bandai_d2_wave_right_hand.bvh"
@@ -25,12 +23,6 @@ WAVE = MOCAP / "bandai" / "bandai_d2_wave_right_hand.bvh"
 # (clip, search window in seconds for the loop range)
 CLIPS = {"boxing": (BOXING, (20.0, None)), "cmu_end": (CMU, (6.0, None)), "wave": (WAVE, None)}
 LOOP_TIMES = 5  # loops are this many times longer than their source stretch
-
-
-def _read(path):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the boxing header miscounts its frames
-        return bvh.read(path)
 
 
 @pytest.fixture(scope="module")

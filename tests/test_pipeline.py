@@ -13,18 +13,14 @@ those result frames come from (``extras["source_frames"]``, which is itself chec
 against the motion below).
 """
 
-import warnings
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from clips import read_clip as _read
 from painanim import ik, resample, retarget, space
-from painanim import bvh
 from painanim import pipeline
 from painanim.settings import PainSettings
 
-MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "mocap"
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
 WALKS = {
     "cmu": "cmu/cmu_131_01_start_walk_stop.bvh",
@@ -37,14 +33,6 @@ BODY = ("approach", "impact", "hurt_loop", "recovery", "lower_return", "return")
 HAND = ("hand_reach", "hand_hold", "hand_release")
 WIN = int(round(0.25 * FPS))
 POP_LIMIT = 1.5
-
-
-def _read(rel):
-    path = MOCAP / rel
-    assert path.exists(), f"missing shared clip {path}"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the boxing clip's header miscounts its frames
-        return bvh.read(path)
 
 
 @pytest.fixture(scope="module")

@@ -6,31 +6,16 @@ axis-angle of ``q0^-1 q1`` on the shorter arc, scaled by the weight (not quat.sl
 
 from __future__ import annotations
 
-import warnings
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from painanim import bvh, quat, resample
+from clips import MOCAP, read_clip as real
+from painanim import quat, resample
 from painanim.motion import Motion, Skeleton
 
-REPO = Path(__file__).resolve().parents[1]
-MOCAP = REPO.parent / "shared" / "mocap"
 CMU = MOCAP / "cmu" / "cmu_131_01_start_walk_stop.bvh"
 BOXING = MOCAP / "assimp" / "boxing_hit_stagger_fall_getup.bvh"
 BANDAI = MOCAP / "bandai" / "bandai_d2_walk_normal.bvh"
-
-_CACHE = {}
-
-
-def real(path):
-    if path not in _CACHE:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", bvh.BvhWarning)  # boxing: 3069 declared, 3070 lines
-            _CACHE[path] = bvh.read(path)
-    return _CACHE[path]
-
 
 def synthetic(F=97, fps=120.0, seed=0):
     """A smooth 3-joint motion with root translation."""

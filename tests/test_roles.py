@@ -9,31 +9,14 @@ spine).  The builders are shared with test_retarget.
 
 from __future__ import annotations
 
-import warnings
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from painanim import bvh, quat, roles
+from clips import MOCAP, read_clip as real  # test_retarget imports real from here
+from painanim import quat, roles
 from painanim.motion import Skeleton
 
-REPO = Path(__file__).resolve().parents[1]
-MOCAP = REPO.parent / "shared" / "mocap"
 REAL = sorted(MOCAP.glob("*/*.bvh"))
-
-_CACHE = {}
-
-
-def real(rel):
-    """A shared clip, read once (the boxing file's frame-count warning silenced)."""
-    path = MOCAP / rel if not isinstance(rel, Path) else rel
-    if path not in _CACHE:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", bvh.BvhWarning)
-            _CACHE[path] = bvh.read(path)
-    return _CACHE[path]
-
 
 # -- synthetic skeletons ----------------------------------------------------------------------------------
 def build(spec, position_channels=()):

@@ -7,32 +7,17 @@ becomes +Z), on a synthetic figure and on every real clip.
 
 from __future__ import annotations
 
-import warnings
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from painanim import bvh, quat, space
+from clips import MOCAP, SAMPLES, read_clip as real
+from painanim import quat, space
 from painanim.motion import Motion, Skeleton
 
-REPO = Path(__file__).resolve().parents[1]
-MOCAP = REPO.parent / "shared" / "mocap"
-REAL_FILES = sorted(MOCAP.glob("*/*.bvh")) + sorted((REPO / "sample_bvh").glob("*.bvh"))
+REAL_FILES = sorted(MOCAP.glob("*/*.bvh")) + sorted(SAMPLES.glob("*.bvh"))
 
 # file (x, y, z) -> Blender (x, -z, y)
 R_DEFAULT = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
-
-_CACHE = {}
-
-
-def real(path):
-    if path not in _CACHE:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", bvh.BvhWarning)  # boxing: 3069 declared, 3070 lines
-            _CACHE[path] = bvh.read(path)
-    return _CACHE[path]
-
 
 def stick(F=4):
     """Root at the origin, one joint 10 up (+Y), one 10 towards -Z, rotating root."""
