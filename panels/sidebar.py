@@ -52,16 +52,29 @@ class _SubPanel(_PainPanel):
     def poll(cls, context):
         return _settings(context)[1] is not None
 
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        layout.use_property_split = True
+        self.draw_settings(layout, ob, p)
+
+
+def _optional(layout, p, flag, *names, heading):
+    """A row whose values count only while its check box ``flag`` is on."""
+    row = layout.row(heading=heading, align=True)
+    row.prop(p, flag, text="")
+    sub = row.row(align=True)
+    sub.active = getattr(p, flag)
+    for name in names:
+        sub.prop(p, name, text="")
+
 
 class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
     bl_label = "Clips"
     bl_idname = "PAINANIM_PT_clips"
     bl_options = set()
 
-    def draw(self, context):
-        ob, p = _settings(context)
-        layout = self.layout
-        layout.use_property_split = True
+    def draw_settings(self, layout, ob, p):
         layout.prop(p, "walk_action")
         layout.prop(p, "reaction_action")
         col = layout.column(heading="Frames")
@@ -80,21 +93,14 @@ class PAINANIM_PT_impact(_SubPanel, bpy.types.Panel):
     bl_label = "Impact"
     bl_idname = "PAINANIM_PT_impact"
 
-    def draw(self, context):
-        ob, p = _settings(context)
-        layout = self.layout
-        layout.use_property_split = True
+    def draw_settings(self, layout, ob, p):
         layout.prop_search(p, "impact_bone", ob.data, "bones")
         layout.prop(p, "use_impact_point")
         col = layout.column()
         col.active = p.use_impact_point
         col.prop(p, "impact_point")
         layout.operator("painanim.set_impact_from_cursor", icon="PIVOT_CURSOR")
-        row = layout.row(heading="Head Radius")
-        row.prop(p, "use_head_radius", text="")
-        sub = row.row()
-        sub.active = p.use_head_radius
-        sub.prop(p, "head_radius", text="")
+        _optional(layout, p, "use_head_radius", "head_radius", heading="Head Radius")
         layout.prop(p, "hand")
 
 
@@ -102,21 +108,14 @@ class PAINANIM_PT_timing(_SubPanel, bpy.types.Panel):
     bl_label = "Pain and Timing"
     bl_idname = "PAINANIM_PT_timing"
 
-    def draw(self, context):
-        ob, p = _settings(context)
-        layout = self.layout
-        layout.use_property_split = True
+    def draw_settings(self, layout, ob, p):
         col = layout.column(align=True)
         col.prop(p, "pain_strength")
         col.prop(p, "pain_decay")
         col = layout.column(align=True)
         col.prop(p, "theta_lower")
         col.prop(p, "theta_upper")
-        row = layout.row(heading="Fixed Loop Time")
-        row.prop(p, "use_stationary_time", text="")
-        sub = row.row()
-        sub.active = p.use_stationary_time
-        sub.prop(p, "stationary_seconds", text="")
+        _optional(layout, p, "use_stationary_time", "stationary_seconds", heading="Fixed Loop Time")
         layout.prop(p, "min_loop_seconds")
         layout.prop(p, "min_lower_return_seconds")
         layout.prop(p, "approach_seconds")
@@ -128,10 +127,7 @@ class PAINANIM_PT_blending(_SubPanel, bpy.types.Panel):
     bl_label = "Blending"
     bl_idname = "PAINANIM_PT_blending"
 
-    def draw(self, context):
-        ob, p = _settings(context)
-        layout = self.layout
-        layout.use_property_split = True
+    def draw_settings(self, layout, ob, p):
         layout.prop(p, "blend_curve")
         layout.prop(p, "blend_seconds")
         layout.prop(p, "return_seconds")
@@ -145,10 +141,7 @@ class PAINANIM_PT_hand(_SubPanel, bpy.types.Panel):
     bl_label = "Hand"
     bl_idname = "PAINANIM_PT_hand"
 
-    def draw(self, context):
-        ob, p = _settings(context)
-        layout = self.layout
-        layout.use_property_split = True
+    def draw_settings(self, layout, ob, p):
         layout.prop(p, "hand_delay_seconds")
         layout.prop(p, "hand_seconds")
         layout.prop(p, "hand_curve")
@@ -162,22 +155,10 @@ class PAINANIM_PT_loop(_SubPanel, bpy.types.Panel):
     bl_label = "Hurt Loop"
     bl_idname = "PAINANIM_PT_loop"
 
-    def draw(self, context):
-        ob, p = _settings(context)
-        layout = self.layout
-        layout.use_property_split = True
-        row = layout.row(heading="Frames")
-        row.prop(p, "use_loop_range", text="")
-        sub = row.row(align=True)
-        sub.active = p.use_loop_range
-        sub.prop(p, "loop_start", text="")
-        sub.prop(p, "loop_end", text="")
-        for flag, name in (("use_loop_delta", "loop_delta"), ("use_loop_threshold", "loop_threshold")):
-            row = layout.row(heading=p.bl_rna.properties[name].name)
-            row.prop(p, flag, text="")
-            sub = row.row()
-            sub.active = getattr(p, flag)
-            sub.prop(p, name, text="")
+    def draw_settings(self, layout, ob, p):
+        _optional(layout, p, "use_loop_range", "loop_start", "loop_end", heading="Frames")
+        _optional(layout, p, "use_loop_delta", "loop_delta", heading="Delta")
+        _optional(layout, p, "use_loop_threshold", "loop_threshold", heading="Threshold")
         layout.prop(p, "loop_blend_seconds")
         layout.prop(p, "seed")
         layout.operator("painanim.build_hurt_loop", icon="FILE_REFRESH")
@@ -188,10 +169,7 @@ class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
     bl_idname = "PAINANIM_PT_bake"
     bl_options = set()
 
-    def draw(self, context):
-        ob, p = _settings(context)
-        layout = self.layout
-        layout.use_property_split = True
+    def draw_settings(self, layout, ob, p):
         layout.prop(p, "output_mode")
         layout.operator("painanim.bake_pain", text="Bake Pain", icon="RENDER_ANIMATION")
         if len(p.stages):

@@ -327,7 +327,7 @@ def test_panels_register_and_draw_real_properties(bl):
     bpy = bl.bpy
     ob = _load(bl)
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
-    from types import SimpleNamespace
+    from types import MethodType, SimpleNamespace
 
     sidebar = bl.sub("panels.sidebar")
     drawn = []
@@ -337,7 +337,10 @@ def test_panels_register_and_draw_real_properties(bl):
         if hasattr(cls, "poll") and not cls.poll(bpy.context):
             continue
         layout = RecordingLayout(bpy)
-        cls.draw(SimpleNamespace(layout=layout), bpy.context)
+        panel = SimpleNamespace(layout=layout)
+        if hasattr(cls, "draw_settings"):
+            panel.draw_settings = MethodType(cls.draw_settings, panel)
+        cls.draw(panel, bpy.context)
         drawn += layout.log
     ops = {x[1] for x in drawn if x[0] == "operator"}
     assert {"painanim.load_samples", "painanim.import_bvh", "painanim.bake_pain", "painanim.clear_pain",
