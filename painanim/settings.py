@@ -10,7 +10,7 @@ sample clips (the CMU walk and the boxing hit/fall/get-up clip).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional
 
 CURVE_KINDS = ("linear", "sine", "parabolic", "ease_in_out")

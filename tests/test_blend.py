@@ -219,7 +219,6 @@ def test_result_frames_follow_the_spec(walk, wave):
     np.testing.assert_allclose(np.abs(np.sum(expect * got, axis=-1)), 1.0, atol=1e-12)
     # The root-motion joint (Bandai Hips) moves on the straight lerp of the two, not
     # around joint_Root.
-    h = walk.hips_index()
     pa, pb, po = walk.root_positions()[a + f], bb.root_positions()[b + f], out.root_positions()[a + f]
     np.testing.assert_allclose(po, pa + r[f] * (pb - pa), atol=1e-9)
 

@@ -331,7 +331,6 @@ def test_left_right_and_auto(clips):
     held = np.arange(*prof.hold)
     assert left.error[held].max() < _cm(m)
     # auto: the hand nearer the target when the reach starts
-    k = prof.reach[0] + 1
     for side in ("left", "right"):
         hj = ik.arm_joints(sk, side)[2]
         palm = ik.contact_positions(m, hj, ik.palm_point(m, side))

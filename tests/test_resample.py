@@ -17,9 +17,8 @@ CMU = MOCAP / "cmu" / "cmu_131_01_start_walk_stop.bvh"
 BOXING = MOCAP / "assimp" / "boxing_hit_stagger_fall_getup.bvh"
 BANDAI = MOCAP / "bandai" / "bandai_d2_walk_normal.bvh"
 
-def synthetic(F=97, fps=120.0, seed=0):
+def synthetic(F=97, fps=120.0):
     """A smooth 3-joint motion with root translation."""
-    rng = np.random.default_rng(seed)
     skel = Skeleton(["Root", "Spine", "Head"], [-1, 0, 1], [[0, 90, 0], [0, 10, 0], [0, 20, 0]])
     t = np.broadcast_to(skel.offsets, (F, 3, 3)).copy()
     s = np.arange(F) / fps

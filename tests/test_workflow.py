@@ -251,7 +251,7 @@ def test_partial_blend_walk_and_wave(bl):
 
 
 def test_build_hurt_loop(bl):
-    ob = _load(bl)
+    _load(bl)
     bpy = bl.bpy
     res = bpy.ops.painanim.build_hurt_loop(seconds=6.0, seed=3, result_name="loop")
     assert res == {"FINISHED"}
@@ -355,7 +355,6 @@ def test_panels_register_and_draw_real_properties(bl):
 
 
 def test_every_setting_is_described_bounded_and_defaults_match_the_core(bl):
-    bpy = bl.bpy
     from painanim.settings import PainSettings
 
     rna = bl.sub("operators.props").PAINANIM_PG_settings.bl_rna

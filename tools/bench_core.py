@@ -148,7 +148,7 @@ def bench_graph() -> bool:
     print(f"  graph {graph.num_nodes:,} nodes, {graph.num_edges:,} edges, d_threshold {graph.d_threshold:.1f}; "
           f"walk {jumps} transitions, {info['tabu_violations']} tabu violations, {info['backtracks']} roll-backs, "
           f"end planned over {info['planned_steps']:,} steps (end tolerance {info.get('end_tolerance', 0):.3g})")
-    print(f"  build: " + ", ".join(f"{k} {v:.3f}" for k, v in graph.seconds.items()))
+    print("  build: " + ", ".join(f"{k} {v:.3f}" for k, v in graph.seconds.items()))
     print(f"  peak traced memory of the build {peak / 2 ** 20:.1f} MB (one n x n float matrix: "
           f"{nn / 2 ** 20:.0f} MB; n x n x J: {nn * len(mg.body_joints(motion)) / 2 ** 30:.1f} GB): "
           f"{'ok' if peak < nn else 'MISSED'}")
