@@ -47,23 +47,10 @@ def read_clip(ob, action, rig, context):
     if f1 <= f0:
         raise BakeError(f"action {action.name!r} has fewer than two frames")
     motion = scene.read_motion(ob, action, None, rig=rig, frame_range=(f0, f1), fps=_fps(context))
-    if not _animates(action, rig):
+    if not scene.animates_bones(action, rig.skeleton.names):
         raise BakeError(f"action {action.name!r} does not animate the bones of {ob.name!r}; import it onto "
                         f"this armature first (Import BVH with Target: Active Armature)")
     return f0, motion
-
-
-def _animates(action, rig) -> bool:
-    names = set(rig.skeleton.names)
-    for slot in action.slots:
-        cb = scene.channelbag_for(action, slot)
-        if cb is None:
-            continue
-        for fc in cb.fcurves:
-            p = fc.data_path
-            if p.startswith('pose.bones["') and p[len('pose.bones["'):].split('"]')[0] in names:
-                return True
-    return False
 
 
 def layers_for(result, output: str = "NLA") -> list:

@@ -36,13 +36,12 @@ OUTPUT_ITEMS = (
 )
 
 
-def _armature_poll(self, action):
-    return True
+def _animates_this_armature(self, action):
+    """Offer only actions that animate this armature's bones."""
+    from . import scene
 
-
-def _bone_names(self, context):
     ob = self.id_data
-    return ob.data.bones if ob and ob.type == "ARMATURE" else []
+    return ob is not None and ob.type == "ARMATURE" and scene.animates_bones(action, ob.data.bones.keys())
 
 
 class PAINANIM_PG_stage(bpy.types.PropertyGroup):
@@ -58,10 +57,10 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
 
     # -- clips --------------------------------------------------------------------------
     walk_action: PointerProperty(
-        name="Walk", type=bpy.types.Action, poll=_armature_poll,
+        name="Walk", type=bpy.types.Action, poll=_animates_this_armature,
         description="Action with the walk the character is in before and after the hit")
     reaction_action: PointerProperty(
-        name="Reaction", type=bpy.types.Action, poll=_armature_poll,
+        name="Reaction", type=bpy.types.Action, poll=_animates_this_armature,
         description="Action with the impact and recovery (e.g. the boxing hit, fall and get-up)")
     use_reaction_range: BoolProperty(
         name="Reaction Range", default=False,

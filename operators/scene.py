@@ -194,6 +194,20 @@ def channelbag_for(action, slot):
     return None
 
 
+def animates_bones(action, bone_names) -> bool:
+    """Whether any of ``action``'s curves (in any slot) drives one of ``bone_names``."""
+    names = set(bone_names)
+    for slot in action.slots:
+        cb = channelbag_for(action, slot)
+        if cb is None:
+            continue
+        for fc in cb.fcurves:
+            p = fc.data_path
+            if p.startswith('pose.bones["') and p[len('pose.bones["'):].split('"]')[0] in names:
+                return True
+    return False
+
+
 def new_action(name: str, slot_name: str, *, owned=True):
     """A new empty slotted action with one OBJECT slot; returns ``(action, slot, channelbag)``."""
     action = bpy.data.actions.new(name)
