@@ -99,3 +99,20 @@ def test_bad_input_fails_with_one_line_reason(bpy, tmp_path, case):
     extra = [ln for ln in err[:-1] if not (ln.lower().startswith("usage:") or ln.startswith(" "))]
     assert extra == [], f"{case}: more than a one-line reason on stderr: {err}"
     assert not (tmp_path / "never.blend").exists()
+
+
+def test_a_directory_of_walks_on_worker_processes(bpy, tmp_path):
+    import shutil
+
+    walks = tmp_path / "walks"
+    walks.mkdir()
+    for name in ("a_walk.bvh", "b_walk.bvh"):
+        shutil.copy(WALK, walks / name)
+    out = tmp_path / "out"
+    proc = run_cli(bpy, "bake", "--walk", walks, "--reaction", REACTION, "--out", out, "--report", tmp_path / "all.json")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for stem in ("a_walk", "b_walk"):
+        arms = _inspect_blend(bpy, out / f"{stem}.blend")
+        assert any("PainAnim: hurt_loop" in a["tracks"] for a in arms), arms
+    reports = json.loads((tmp_path / "all.json").read_text())
+    assert set(reports) == {"a_walk.bvh", "b_walk.bvh"} and all("stages" in r for r in reports.values())
