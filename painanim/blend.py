@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import curves, quat
-from .motion import Motion
+from .motion import Motion, concat
 
 ALIGN_MODES = ("ground", "xyz", "none")
 
@@ -406,13 +406,6 @@ def blend_postures(a_motion: Motion, b_motion: Motion, weights, root_joint: int 
                             warnings=list(a_motion.warnings))
 
 
-def _concat(parts, template: Motion, name: str) -> Motion:
-    t = np.concatenate([p.translations for p in parts if p.num_frames], axis=0)
-    q = np.concatenate([p.rotations for p in parts if p.num_frames], axis=0)
-    return template.replace(skeleton=template.skeleton.copy(), translations=t, rotations=q,
-                            name=name, warnings=list(template.warnings))
-
-
 def _check_blend_args(a, frame_a, b, frame_b, t_b, curve):
     _check_pair(a, b)
     r = curves.ratio(curve, t_b)
@@ -448,7 +441,7 @@ def blend(a: Motion, frame_a: int, b: Motion, frame_b: int, t_b: int, curve: str
     bb = _align(b, frame_b, a, frame_a, align, hips, rolemap, heading_window)
     h = _root_motion_joint(a, b)
     mid = blend_postures(a.frames(frame_a, frame_a + t_b), bb.frames(frame_b, frame_b + t_b), r, root_joint=h)
-    return _concat([a.frames(0, frame_a), mid, bb.frames(frame_b + t_b)], a, f"{a.name}>{b.name}")
+    return concat([a.frames(0, frame_a), mid, bb.frames(frame_b + t_b)], a, name=f"{a.name}>{b.name}")
 
 
 def _joint_weights(p, rows: int, t_b: int, J: int) -> np.ndarray:
@@ -494,7 +487,7 @@ def partial_blend(a: Motion, frame_a: int, b: Motion, frame_b: int, t_b: int, p,
     h = _root_motion_joint(a, b)
     mid = blend_postures(a.frames(frame_a, frame_a + k), bb.frames(frame_b, frame_b + k), w[:k], root_joint=h)
     tail = bb.frames(frame_b + k) if k == t_b else bb.frames(0, 0)
-    return _concat([a.frames(0, frame_a), mid, tail], a, f"{a.name}>{b.name}")
+    return concat([a.frames(0, frame_a), mid, tail], a, name=f"{a.name}>{b.name}")
 
 
 def overlay(a: Motion, b: Motion, weights, frame_a: int = 0, frame_b: int = 0, num_frames: int = None,

@@ -309,6 +309,23 @@ def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations:
     return pos, rot
 
 
+def concat(parts, template: Motion = None, **labels) -> Motion:
+    """The frames of ``parts`` (Motions on one skeleton) one after another, as a new Motion.
+
+    Skeleton, fps, axes and warnings come from ``template`` (default the first part with
+    frames); ``labels`` (e.g. ``name=``) replace fields of the result.  Empty parts are
+    skipped.  The inputs are not mutated.
+    """
+    full = [p for p in parts if p.num_frames]
+    if not full:
+        raise ValueError("concat needs at least one non-empty motion")
+    template = template or full[0]
+    t = np.concatenate([p.translations for p in full], axis=0)
+    q = np.concatenate([p.rotations for p in full], axis=0)
+    return template.replace(skeleton=template.skeleton.copy(), translations=t, rotations=q,
+                            warnings=list(template.warnings), **labels)
+
+
 def rest_translations(skeleton: Skeleton, num_frames: int) -> np.ndarray:
     """``(F, J, 3)`` filled with the skeleton's rest offsets."""
     return np.broadcast_to(skeleton.offsets, (num_frames, len(skeleton), 3)).copy()

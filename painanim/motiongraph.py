@@ -114,7 +114,7 @@ def stationary_frames(motion: Motion, speed_threshold: float = None, *,
     return ground_speed(motion, smooth_seconds, world=world) < speed_threshold
 
 
-def _runs(mask: np.ndarray) -> tuple:
+def runs(mask: np.ndarray) -> tuple:
     """Starts and (exclusive) stops of the True runs of a bool array."""
     m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
     d = np.diff(m.astype(np.int8))
@@ -147,7 +147,7 @@ def longest_stationary_stretch(motion: Motion, min_seconds: float = 1.0, *, sear
     if stop <= start:
         raise ValueError(f"empty search window ({start}, {stop}) in a {F}-frame motion")
     mask = stationary_frames(motion, speed_threshold, smooth_seconds=smooth_seconds, world=world)
-    starts, stops = _runs(mask[start:stop])
+    starts, stops = runs(mask[start:stop])
     need = max(1, int(np.ceil(min_seconds * motion.fps)))
     if len(starts) == 0 or (stops - starts).max() < need:
         longest = 0 if len(starts) == 0 else int((stops - starts).max())

@@ -69,7 +69,7 @@ import numpy as np
 
 from . import blend as _blend
 from . import curves, ik, motiongraph, resample
-from .motion import Motion
+from .motion import Motion, concat
 from .settings import PainSettings
 
 __all__ = ["PainSettings", "PainResult", "make_it_hurt", "pain_curve", "pain_times", "detect_hit",
@@ -150,22 +150,14 @@ def pain_times(settings: PainSettings) -> tuple:
 
 # -- choosing the clips' parts ----------------------------------------------------------------------
 
-def _runs(mask: np.ndarray) -> list:
-    """(first, last) inclusive index runs where ``mask`` is True."""
-    m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
-    d = np.diff(m.astype(np.int8))
-    starts = np.nonzero(d == 1)[0]
-    stops = np.nonzero(d == -1)[0] - 1
-    return list(zip(starts.tolist(), stops.tolist()))
-
-
 def walking_range(walk: Motion) -> tuple:
     """(first, last) frames of the walk clip's longest stretch of moving root.
 
     Raises ValueError when the root never moves.  Does not mutate ``walk``.
     """
     moving = ~motiongraph.stationary_frames(walk)
-    runs = _runs(moving)
+    starts, stops = motiongraph.runs(moving)
+    runs = list(zip(starts.tolist(), (stops - 1).tolist()))
     if not runs:
         raise ValueError(f"the walk clip {walk.name!r} never moves; give walk_range")
     first, last = max(runs, key=lambda r: r[1] - r[0])
@@ -307,7 +299,7 @@ def _walk_source(W: Motion, first: int, last: int, num_frames: int, curve: str, 
         blended = np.column_stack((prev[len(prev) - k - 1:, 0], np.concatenate(([np.nan], np.arange(a + 1 - k, a + 1)))))
         srcs.append(np.concatenate((blended, np.column_stack((np.arange(a + 1, b + 1), np.full(b - a, np.nan))))))
         total += b - a
-    motion = _concat(pieces)
+    motion = concat(pieces)
     src = np.concatenate(srcs)
     return motion.frames(0, num_frames), src[:num_frames]
 
@@ -329,14 +321,6 @@ def _restart_times(num_frames: int, ramp: int, curve: str) -> np.ndarray:
 
 
 # -- small helpers ----------------------------------------------------------------------------------
-
-def _concat(parts) -> Motion:
-    parts = [p for p in parts if p.num_frames]
-    t = np.concatenate([p.translations for p in parts])
-    q = np.concatenate([p.rotations for p in parts])
-    return parts[0].replace(skeleton=parts[0].skeleton.copy(), translations=t, rotations=q,
-                            warnings=list(parts[0].warnings))
-
 
 def _loop_blend(s: PainSettings, fps: float) -> int:
     """Frames of each motion-graph transition's blend (settings.loop_blend_*)."""
@@ -512,7 +496,7 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
         offset[g_axes] = (end_pos - R_al.frames(s_end, s_end + 1).world_positions()[0, hip])[g_axes]
         parts.append(_blend.transform_root(rec, _blend.Alignment(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3),
                                                                   offset)))
-    hurt = _concat(parts)
+    hurt = concat(parts)
     src_parts = [src_head, src_core]
     all_src = src_core[:, REACTION_A].astype(np.int64)
     e = hurt.num_frames  # first frame of lower_return
@@ -550,7 +534,7 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
     src_tail[:, WALK_B] = walk_out_src[near, 1]
     still_held = np.nonzero(weights.min(axis=1) < 1.0)[0]
     src_tail[still_held, REACTION_A] = float(all_src[-1])
-    base = _concat([hurt, tail])
+    base = concat([hurt, tail])
     sources = np.concatenate(src_parts + [src_tail])
     F = base.num_frames
     secs["return"] = time.perf_counter() - t0
