@@ -31,4 +31,5 @@ Mutation
     docstring says so.
 """
 
-__all__ = ["bvh", "quat", "motion", "space"]
+__all__ = ["bvh", "quat", "motion", "space", "resample", "curves", "blend", "ik", "motiongraph", "roles",
+           "retarget", "settings", "pipeline"]
