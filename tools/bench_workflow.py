@@ -3,9 +3,10 @@
   1. ``bpy.ops.painanim.bake_pain`` end to end on a 2,400-frame result (sample clips).
   2. A re-bake of a 600-frame result, the interactive case: target < 150 ms.
   3. The same hand reach done the way a user otherwise would: Blender's IK constraint
-     (chain of 2, target an empty on the head at the impact point, influence keyed to
-     the reach profile) baked with ``bpy.ops.nla.bake``, against ours (the core's IK
-     plus writing the hand track).  Target: Blender's way >= 100x slower.
+     (chain of 2, a goal empty on the same path, a pole empty at the source elbow, the
+     influence keyed to the reach profile, all keyed per frame) baked with
+     ``bpy.ops.nla.bake``, against ours (the core's IK plus writing the hand track).
+     Target: Blender's way >= 100x slower.
 """
 
 from __future__ import annotations
@@ -106,25 +107,34 @@ def bench_ik_baseline() -> bool:
     ours()
     t_ours = time.perf_counter() - t
 
-    # Blender's way: IK constraint on the forearm towards an empty riding on the head.
+    # Blender's way, for the same reach: an IK constraint (chain of 2) on the forearm
+    # towards an empty that follows the same goal (the impact point plus the arc), a pole
+    # empty at the source elbow (to keep its swivel plane), the influence following the
+    # reach profile, each keyed per frame as a script would, then bpy.ops.nla.bake.
     names = rig.skeleton.names
     upper, fore, hand = reach.joints
-    head = next(n for n in names if n.lower() == "head")
-    empty = bpy.data.objects.new("impact", None)
-    bpy.context.collection.objects.link(empty)
-    empty.parent = ob
-    empty.parent_type = "BONE"
-    empty.parent_bone = head
+    world = base.world_positions()
+    mid = 0.5 * (world[:, upper] + world[:, hand])
+    pole_pos = world[:, fore] + 2.0 * (world[:, fore] - mid)
+    goal_empty = bpy.data.objects.new("impact goal", None)
+    pole_empty = bpy.data.objects.new("elbow pole", None)
+    for o in (goal_empty, pole_empty):
+        bpy.context.collection.objects.link(o)
     pb = ob.pose.bones[names[fore]]
     con = pb.constraints.new("IK")
-    con.target = empty
+    con.target = goal_empty
+    con.pole_target = pole_empty
     con.chain_count = 2
     ob.animation_data.action = None
 
     def theirs():
-        # Influence follows the reach profile, keyed per frame like an animator would.
         for f in range(f0, f1 + 1):
-            con.influence = float(reach.weight[f - 1])
+            i = f - 1
+            goal_empty.location = tuple(reach.goal[i])
+            goal_empty.keyframe_insert("location", frame=f)
+            pole_empty.location = tuple(pole_pos[i])
+            pole_empty.keyframe_insert("location", frame=f)
+            con.influence = float(reach.weight[i])
             con.keyframe_insert("influence", frame=f)
         bpy.context.view_layer.objects.active = ob
         ob.select_set(True)
