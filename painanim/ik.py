@@ -53,11 +53,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 from . import blend as _blend
 from . import curves, quat
-from .motion import Motion
+from .motion import Motion, forward_kinematics
 
 HANDS = ("right", "left", "auto")
 HEAD_RADIUS_OF_HEIGHT = 0.055
@@ -165,30 +167,32 @@ def _stable_swivel(u: np.ndarray, v: np.ndarray, kappa: np.ndarray, strength=1.0
     for i in weak.tolist():
         if i == 0:
             continue
-        u0, u1, w = U[i - 1], U[i], V[i - 1]
-        # Smallest rotation taking u0 to u1, applied to the previous swivel.
-        k = (u0[1] * u1[2] - u0[2] * u1[1], u0[2] * u1[0] - u0[0] * u1[2], u0[0] * u1[1] - u0[1] * u1[0])
-        c = u0[0] * u1[0] + u0[1] * u1[1] + u0[2] * u1[2]
+        (a0, a1, a2), (b0, b1, b2), (w0, w1, w2) = U[i - 1], U[i], V[i - 1]
+        # Smallest rotation taking the previous axis to this one, applied to the previous
+        # swivel (scalars: this loop is sequential by nature).
+        k0, k1, k2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        c = a0 * b0 + a1 * b1 + a2 * b2
         if c > -0.999:
-            kv = (k[1] * w[2] - k[2] * w[1], k[2] * w[0] - k[0] * w[2], k[0] * w[1] - k[1] * w[0])
-            kw = (k[0] * w[0] + k[1] * w[1] + k[2] * w[2]) / (1.0 + c)
-            w = [w[j] * c + kv[j] + k[j] * kw for j in range(3)]
-        d = w[0] * u1[0] + w[1] * u1[1] + w[2] * u1[2]
-        w = [w[j] - d * u1[j] for j in range(3)]
-        nw = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) ** 0.5
+            kw = (k0 * w0 + k1 * w1 + k2 * w2) / (1.0 + c)
+            w0, w1, w2 = (w0 * c + (k1 * w2 - k2 * w1) + k0 * kw,
+                          w1 * c + (k2 * w0 - k0 * w2) + k1 * kw,
+                          w2 * c + (k0 * w1 - k1 * w0) + k2 * kw)
+        d = w0 * b0 + w1 * b1 + w2 * b2
+        w0, w1, w2 = w0 - d * b0, w1 - d * b1, w2 - d * b2
+        nw = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         if nw < 1e-12:
             V[i] = P[i]
             continue
-        w = [x_ / nw for x_ in w]
+        w0, w1, w2 = w0 / nw, w1 / nw, w2 / nw
         if B[i] > 0.0:
-            p = P[i]
-            cr = (w[1] * p[2] - w[2] * p[1], w[2] * p[0] - w[0] * p[2], w[0] * p[1] - w[1] * p[0])
-            ang = np.arctan2(cr[0] * u1[0] + cr[1] * u1[1] + cr[2] * u1[2],
-                             w[0] * p[0] + w[1] * p[1] + w[2] * p[2]) * B[i]
-            uw = (u1[1] * w[2] - u1[2] * w[1], u1[2] * w[0] - u1[0] * w[2], u1[0] * w[1] - u1[1] * w[0])
-            ca, sa = np.cos(ang), np.sin(ang)
-            w = [w[j] * ca + uw[j] * sa for j in range(3)]
-        V[i] = w
+            p0, p1, p2 = P[i]
+            ang = math.atan2((w1 * p2 - w2 * p1) * b0 + (w2 * p0 - w0 * p2) * b1 + (w0 * p1 - w1 * p0) * b2,
+                             w0 * p0 + w1 * p1 + w2 * p2) * B[i]
+            ca, sa = math.cos(ang), math.sin(ang)
+            w0, w1, w2 = (w0 * ca + (b1 * w2 - b2 * w1) * sa,
+                          w1 * ca + (b2 * w0 - b0 * w2) * sa,
+                          w2 * ca + (b0 * w1 - b1 * w0) * sa)
+        V[i] = (w0, w1, w2)
     return np.asarray(V)
 
 
@@ -514,7 +518,7 @@ def _check_arm(skeleton, joints) -> tuple:
     return u, f, h
 
 
-def hand_frame(motion, side: str = "right", joints=None, rolemap=None) -> tuple:
+def hand_frame(motion, side: str = "right", joints=None, rolemap=None, world=None) -> tuple:
     """``(tip, palm_normal)`` in the hand joint's local frame.
 
     ``tip``: from the wrist to the fingertip (the farthest rest point of the hand's
@@ -533,7 +537,8 @@ def hand_frame(motion, side: str = "right", joints=None, rolemap=None) -> tuple:
         rolemap = _blend._detect_roles(skeleton)
     u, f, h = _check_arm(skeleton, joints) if joints is not None else arm_joints(skeleton, side, rolemap)
     is_motion = hasattr(motion, "rotations")
-    world = motion.forward_kinematics() if is_motion else None
+    if is_motion and world is None:
+        world = motion.forward_kinematics()
     weights = _upright_weights(motion, world, rolemap) if is_motion else None
     rest = skeleton.rest_positions()
     fl = float(np.linalg.norm(skeleton.offsets[h]))
@@ -575,13 +580,14 @@ def hand_frame(motion, side: str = "right", joints=None, rolemap=None) -> tuple:
     return tip, normal
 
 
-def palm_point(motion, side: str = "right", joints=None, rolemap=None) -> np.ndarray:
+def palm_point(motion, side: str = "right", joints=None, rolemap=None, world=None) -> np.ndarray:
     """The palm contact point in the hand joint's local frame, ``(3,)``.
 
     Half way from the wrist to the fingertip, plus 10 % of the hand length towards the
-    palm (:func:`hand_frame`).  Does not mutate its inputs.
+    palm (:func:`hand_frame`; ``world`` = the motion's FK when the caller has it).
+    Does not mutate its inputs.
     """
-    tip, normal = hand_frame(motion, side, joints, rolemap)
+    tip, normal = hand_frame(motion, side, joints, rolemap, world)
     return 0.5 * tip + 0.1 * float(np.linalg.norm(tip)) * normal
 
 
@@ -747,7 +753,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", bump=None, 
     else:
         sides = {s: arm_joints(skel, s, rolemap) for s in (("right", "left") if hand == "auto" else (hand,))}
     contacts = {s: (np.asarray(contact, dtype=float) if contact is not None
-                    else palm_point(motion, s, j if joints is not None else None, rolemap))
+                    else palm_point(motion, s, j if joints is not None else None, rolemap, world))
                 for s, j in sides.items()}
     if hand == "auto":
         active0 = np.nonzero(w > 0.0)[0]
@@ -839,7 +845,11 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", bump=None, 
             rotations[idx, h] = quat.normalize(quat.mul(quat.conjugate(gph_new), gr(h)))
     out = motion.replace(skeleton=skel.copy(), translations=motion.translations.copy(), rotations=rotations,
                          warnings=list(motion.warnings))
-    result = contact_positions(out, h, cl)
+    # Only the chain from the root to the hand moved: FK along it alone.
+    chain = skel.chain(h)
+    cpos, crot = forward_kinematics(np.array([-1] + list(range(len(chain) - 1))),
+                                    out.translations[:, chain], rotations[:, chain])
+    result = cpos[:, -1] + quat.rotate(crot[:, -1], cl)
     err = _norm(result - goal)
     return HandReach(out, side, (u, f, h), cl, target, goal, w, bump, reachable, err)
 
