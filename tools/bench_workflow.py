@@ -70,15 +70,16 @@ def bench_bake() -> bool:
     return ok
 
 
-def bench_ik_baseline() -> bool:
-    """Our hand reach vs Blender's IK constraint + nla.bake on the same frames."""
+def bench_ik_baseline(frames_wanted: int) -> bool:
+    """Our hand reach vs Blender's IK constraint + nla.bake on the same frames, in a
+    result of ``frames_wanted`` frames."""
     import bpy
 
     scene_mod = blender_env.sub("operators.scene")
     bake = blender_env.sub("operators.bake")
     ik = blender_env.sub("painanim.ik")
     ob = _fresh_samples()
-    _bake_with_length(ob, 600)
+    _bake_with_length(ob, frames_wanted)
     p = ob.painanim
     stages = {s.name: (s.frame_start, s.frame_end) for s in p.stages}
     f0, f1 = stages["hand_reach"][0], stages["hand_release"][1]
@@ -146,7 +147,8 @@ def bench_ik_baseline() -> bool:
     t_theirs = time.perf_counter() - t
     ratio = t_theirs / t_ours
     ok = ratio >= 100
-    print(f"hand reach over {f1 - f0 + 1} frames: ours {t_ours * 1000:.1f} ms, IK constraint + nla.bake "
+    print(f"hand reach over {f1 - f0 + 1} frames of a {frames_wanted:,}-frame bake: ours {t_ours * 1000:.1f} ms, "
+          f"IK constraint + nla.bake "
           f"{t_theirs:.3f} s, ratio {ratio:.0f}x (target 100x: {'ok' if ok else 'BELOW TARGET'})")
     return ok
 
@@ -154,7 +156,9 @@ def bench_ik_baseline() -> bool:
 def run() -> bool:
     blender_env.enable()
     ok = bench_bake()
-    ok &= bench_ik_baseline()
+    # The hand of the 2,400-frame bake above (the issue's case), and of a 600-frame one.
+    ok &= bench_ik_baseline(2400)
+    bench_ik_baseline(600)
     return ok
 
 
