@@ -59,7 +59,7 @@ import numpy as np
 
 from . import blend as _blend
 from . import curves, quat
-from .motion import Motion, forward_kinematics
+from .motion import Motion, forward_kinematics, partial_forward_kinematics
 
 HANDS = ("right", "left", "auto")
 HEAD_RADIUS_OF_HEIGHT = 0.055
@@ -739,13 +739,22 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", bump=None, 
     bump = np.zeros(F) if bump is None else np.asarray(bump, dtype=float)
     if bump.shape != (F,):
         raise ValueError(f"bump must be ({F},), got {bump.shape}")
-    world = motion.forward_kinematics()
-    pos, rot = world
+    skel = motion.skeleton
     if callable(target):
+        world = motion.forward_kinematics()     # the callable may read any joint
         target = target(motion, world)
+    else:
+        # Only what the reach reads: the arms, the head and pelvis (upright frames),
+        # the thighs (facing) and the root-motion joint.
+        reads = [_blend.role_index(skel, r, rolemap) for r in ("head", "pelvis", "thigh_l", "thigh_r")]
+        arms = [joints] if joints is not None else [arm_joints(skel, s, rolemap) for s in ("right", "left")
+                                                    if hand in (s, "auto")]
+        reads += [j for arm in arms for j in arm] + [motion.hips_index()]
+        world = partial_forward_kinematics(skel.parents, motion.translations, motion.rotations,
+                                           [j for j in reads if j is not None])
+    pos, rot = world
     target = np.broadcast_to(np.asarray(target, dtype=float), (F, 3)).copy()
 
-    skel = motion.skeleton
     if joints is not None:
         if hand == "auto":
             raise ValueError("hand='auto' needs the bone roles; with explicit joints say 'right' or 'left'")

@@ -326,6 +326,33 @@ def concat(parts, template: Motion = None, **labels) -> Motion:
                             warnings=list(template.warnings), **labels)
 
 
+def partial_forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray,
+                               joints) -> tuple:
+    """:func:`forward_kinematics` for ``joints`` and their ancestors only.
+
+    The other joints' entries are NaN, so a caller that reads a joint it did not ask
+    for finds out at once.  Same arguments and result shapes otherwise.
+    """
+    parents = np.asarray(parents, dtype=np.int64)
+    need = np.zeros(len(parents), dtype=bool)
+    for j in joints:
+        j = int(j)
+        while j >= 0 and not need[j]:
+            need[j] = True
+            j = int(parents[j])
+    idx = np.nonzero(need)[0]
+    remap = np.full(len(parents), -1, dtype=np.int64)
+    remap[idx] = np.arange(len(idx))
+    sub_parents = np.array([remap[parents[i]] if parents[i] >= 0 else -1 for i in idx], dtype=np.int64)
+    p, r = forward_kinematics(sub_parents, translations[:, idx], rotations[:, idx])
+    F, J = rotations.shape[:2]
+    pos = np.full((F, J, 3), np.nan)
+    rot = np.full((F, J, 4), np.nan)
+    pos[:, idx] = p
+    rot[:, idx] = r
+    return pos, rot
+
+
 def rest_translations(skeleton: Skeleton, num_frames: int) -> np.ndarray:
     """``(F, J, 3)`` filled with the skeleton's rest offsets."""
     return np.broadcast_to(skeleton.offsets, (num_frames, len(skeleton), 3)).copy()

@@ -70,7 +70,7 @@ def bench_bake() -> bool:
     return ok
 
 
-def bench_ik_baseline(frames_wanted: int) -> bool:
+def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:
     """Our hand reach vs Blender's IK constraint + nla.bake on the same frames, in a
     result of ``frames_wanted`` frames."""
     import bpy
@@ -147,9 +147,9 @@ def bench_ik_baseline(frames_wanted: int) -> bool:
     t_theirs = time.perf_counter() - t
     ratio = t_theirs / t_ours
     ok = ratio >= 100
+    verdict = f"(target 100x: {'ok' if ok else 'BELOW TARGET'})" if target else "(for scale: a short reach)"
     print(f"hand reach over {f1 - f0 + 1} frames of a {frames_wanted:,}-frame bake: ours {t_ours * 1000:.1f} ms, "
-          f"IK constraint + nla.bake "
-          f"{t_theirs:.3f} s, ratio {ratio:.0f}x (target 100x: {'ok' if ok else 'BELOW TARGET'})")
+          f"IK constraint + nla.bake {t_theirs:.3f} s, ratio {ratio:.0f}x {verdict}")
     return ok
 
 
@@ -158,7 +158,7 @@ def run() -> bool:
     ok = bench_bake()
     # The hand of the 2,400-frame bake above (the issue's case), and of a 600-frame one.
     ok &= bench_ik_baseline(2400)
-    bench_ik_baseline(600)
+    bench_ik_baseline(600, target=False)
     return ok
 
 
