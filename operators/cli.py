@@ -68,10 +68,8 @@ def load_settings(path):
 
 
 def _check_inputs(args):
-    for name in ("reaction",):
-        p = Path(getattr(args, name))
-        if not p.is_file():
-            raise CliError(f"--{name}: no such file {p}")
+    if not Path(args.reaction).is_file():
+        raise CliError(f"--reaction: no such file {args.reaction}")
     if not Path(args.walk).exists():
         raise CliError(f"--walk: no such file or directory {args.walk}")
     if args.onto and not Path(args.onto).is_file():

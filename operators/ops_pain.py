@@ -100,10 +100,6 @@ class PAINANIM_OT_clear_pain(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _action_items_poll(cls, context) -> bool:
-    return _poll_armature(cls, context)
-
-
 class _TwoClips:
     action_a: StringProperty(name="Clip A", description="First action (what the blend starts from)")
     action_b: StringProperty(name="Clip B", description="Second action (what the blend goes into)")
@@ -157,7 +153,7 @@ class PAINANIM_OT_blend_clips(_TwoClips, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _action_items_poll(cls, context)
+        return _poll_armature(cls, context)
 
     def execute(self, context):
         from ..painanim import blend
@@ -186,7 +182,7 @@ class PAINANIM_OT_partial_blend(_TwoClips, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _action_items_poll(cls, context)
+        return _poll_armature(cls, context)
 
     def execute(self, context):
         import numpy as np

@@ -97,6 +97,8 @@ def cleanup(objs) -> None:
                 bpy.data.meshes.remove(data)
             elif isinstance(data, bpy.types.Camera):
                 bpy.data.cameras.remove(data)
+            elif isinstance(data, bpy.types.Curve):
+                bpy.data.curves.remove(data)
 
 
 def _setup_render(scene, width=480, height=270):
@@ -195,7 +197,5 @@ def contact_sheet(context, ob, path, frames, labels, *, columns=4, width=480, he
         bpy.data.images.remove(out)
     finally:
         scene.frame_current, scene.render.filepath = old
-        cleanup([o for o in objs if o.type != "FONT"])
-        bpy.data.objects.remove(text)
-        bpy.data.curves.remove(text_data)
+        cleanup(objs)
     return path

@@ -407,10 +407,6 @@ def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start:
     return action, slot
 
 
-def remove_action(action) -> None:
-    bpy.data.actions.remove(action)
-
-
 # ------------------------------------------------------------------------------------
 # Reading animation back
 # ------------------------------------------------------------------------------------
