@@ -33,11 +33,6 @@ class BakeError(ValueError):
     """A bake that cannot run, with a reason for people."""
 
 
-def _fps(context) -> float:
-    r = context.scene.render
-    return r.fps / r.fps_base
-
-
 def read_clip(ob, action, rig, context):
     """An action on ``ob`` as a core Motion; its first frame and the Motion."""
     if action is None:
@@ -46,7 +41,7 @@ def read_clip(ob, action, rig, context):
     f0, f1 = int(round(lo)), int(round(hi))
     if f1 <= f0:
         raise BakeError(f"action {action.name!r} has fewer than two frames")
-    motion = scene.read_motion(ob, action, None, rig=rig, frame_range=(f0, f1), fps=_fps(context))
+    motion = scene.read_motion(ob, action, None, rig=rig, frame_range=(f0, f1), fps=scene.scene_fps(context.scene))
     if not scene.animates_bones(action, rig.skeleton.names):
         raise BakeError(f"action {action.name!r} does not animate the bones of {ob.name!r}; import it onto "
                         f"this armature first (Import BVH with Target: Active Armature)")
@@ -84,10 +79,10 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     rig = scene.rig_from_armature(ob)
     _, walk = read_clip(ob, walk_action, rig, context)
     _, reaction = read_clip(ob, reaction_action, rig, context)
-    s = settings or PainSettings(fps=_fps(context))
-    if s.fps is None or abs(s.fps - _fps(context)) > 1e-6:
+    s = settings or PainSettings(fps=scene.scene_fps(context.scene))
+    if s.fps is None or abs(s.fps - scene.scene_fps(context.scene)) > 1e-6:
         # Keys land one per scene frame: bake at the scene's rate.
-        s = PainSettings.from_dict(dict(s.to_dict(), fps=_fps(context)))
+        s = PainSettings.from_dict(dict(s.to_dict(), fps=scene.scene_fps(context.scene)))
     try:
         result = pipeline.make_it_hurt(walk, reaction, s)
     except (ValueError, KeyError) as exc:

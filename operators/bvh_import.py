@@ -23,21 +23,6 @@ FPS_MODES = (
 )
 
 
-def set_scene_fps(scene_data, fps: float) -> None:
-    """Set ``scene.render.fps``/``fps_base`` to ``fps`` (integer rate where it is one)."""
-    r = scene_data.render
-    rounded = round(fps)
-    if abs(fps - rounded) < 1e-3 * fps:
-        r.fps, r.fps_base = int(rounded), 1.0
-    else:
-        base = max(1, int(round(fps))) / fps
-        r.fps, r.fps_base = max(1, int(round(fps))), base
-
-
-def scene_fps(scene_data) -> float:
-    return scene_data.render.fps / scene_data.render.fps_base
-
-
 def read_blender_motion(filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", report=print):
     """Parse ``filepath`` and convert it to Blender space; returns ``(motion, scale, unit)``."""
     motion = bvh.read(filepath, report=report)
@@ -67,7 +52,7 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
                                                axis_up=axis_up, report=report)
     sc = context.scene
     if fps_mode == "RESAMPLE":
-        motion = resample.resample(motion, scene_fps(sc))
+        motion = resample.resample(motion, scene.scene_fps(sc))
     name = bpy.path.display_name_from_filepath(os.fspath(filepath))
     if target is not None:
         return _load_onto(context, target, motion, name, filepath, frame_start=frame_start,
@@ -88,7 +73,7 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
         created_action = action
         action["painanim_source"] = os.path.basename(os.fspath(filepath))
         if fps_mode == "SET_SCENE":
-            set_scene_fps(sc, motion.fps)
+            scene.set_scene_fps(sc, motion.fps)
         if update_scene_range:
             last = frame_start + motion.num_frames - 1
             if sc.frame_end < last:
@@ -145,7 +130,7 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
                                        rotation_mode="KEEP", assign=False, owned=False)
     action["painanim_source"] = os.path.basename(os.fspath(filepath))
     if fps_mode == "SET_SCENE":
-        set_scene_fps(sc, motion.fps)
+        scene.set_scene_fps(sc, motion.fps)
     if update_scene_range:
         sc.frame_end = max(sc.frame_end, frame_start + on_rig.num_frames - 1)
     if unmatched:

@@ -87,7 +87,7 @@ def bake_one(args, settings, *, report=None) -> dict:
     import bpy
 
     from ..painanim.bvh import BvhError
-    from . import bake, bvh_import, preview
+    from . import bake, bvh_import, preview, scene
 
     report = report or _print_report
     if args.onto:
@@ -110,7 +110,7 @@ def bake_one(args, settings, *, report=None) -> dict:
     else:
         bpy.ops.wm.read_homefile(use_empty=True)
         sc = bpy.context.scene
-        sc.render.fps, sc.render.fps_base = args.fps, 1.0
+        scene.set_scene_fps(sc, args.fps)
         ob = None
     ctx = bpy.context
     try:
@@ -134,7 +134,7 @@ def bake_one(args, settings, *, report=None) -> dict:
     if s is not None:
         from ..painanim.settings import PainSettings
 
-        s = PainSettings.from_dict(dict(s.to_dict(), fps=bvh_import.scene_fps(ctx.scene)))
+        s = PainSettings.from_dict(dict(s.to_dict(), fps=scene.scene_fps(ctx.scene)))
     try:
         result = bake.bake_pain(ctx, ob, walk, reaction, s, report=report)
     except bake.BakeError as exc:

@@ -62,8 +62,7 @@ class PAINANIM_OT_bake_pain(bpy.types.Operator):
         wm = context.window_manager
         wm.progress_begin(0, 3)
         try:
-            r = context.scene.render
-            settings = props.to_pain_settings(p, r.fps / r.fps_base)
+            settings = props.to_pain_settings(p, scene.scene_fps(context.scene))
             wm.progress_update(1)
             bake.bake_pain(context, ob, p.walk_action, p.reaction_action, settings, output=p.output_mode,
                            frame_start=p.frame_start, report=self.report)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import bvh_import
+from . import bvh_import, scene
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_bvh"
 WALK = SAMPLES / "walk_cmu_131_01.bvh"
@@ -20,7 +20,7 @@ DEMO_FPS = 30
 def load_samples(context, *, fps: int = DEMO_FPS, report=print):
     """Import the samples; returns the armature object with its Pain settings filled in."""
     sc = context.scene
-    sc.render.fps, sc.render.fps_base = fps, 1.0
+    scene.set_scene_fps(sc, fps)
     ob, reaction = bvh_import.load(context, REACTION, fps_mode="RESAMPLE", action_name="Reaction (boxing)",
                                    rotation_mode="QUATERNION", report=report)
     ob.name = "PainAnim Demo"

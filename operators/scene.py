@@ -194,6 +194,22 @@ def channelbag_for(action, slot):
     return None
 
 
+def scene_fps(scene_data) -> float:
+    """The scene's frame rate in frames per second (``fps / fps_base``)."""
+    return scene_data.render.fps / scene_data.render.fps_base
+
+
+def set_scene_fps(scene_data, fps: float) -> None:
+    """Set ``scene.render.fps``/``fps_base`` to ``fps`` (integer rate where it is one)."""
+    r = scene_data.render
+    rounded = round(fps)
+    if abs(fps - rounded) < 1e-3 * fps:
+        r.fps, r.fps_base = int(rounded), 1.0
+    else:
+        base = max(1, int(round(fps))) / fps
+        r.fps, r.fps_base = max(1, int(round(fps))), base
+
+
 def animates_bones(action, bone_names) -> bool:
     """Whether any of ``action``'s curves (in any slot) drives one of ``bone_names``."""
     names = set(bone_names)
@@ -479,8 +495,7 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
     translations = np.broadcast_to(skel.offsets, (F, J, 3)).copy()
     translations[:, has_loc] += quat.rotate(B[None, has_loc], loc[:, has_loc])
     if fps is None:
-        r = bpy.context.scene.render
-        fps = r.fps / r.fps_base
+        fps = scene_fps(bpy.context.scene)
     return Motion(skel, translations, quat.normalize(rotations), fps=fps, up=rig.up, unit=rig.unit,
                   forward="-Y", name=action.name)
 
