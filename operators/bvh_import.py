@@ -13,7 +13,7 @@ import os
 
 import bpy
 
-from ..painanim import bvh, resample, space
+from ..painanim import bvh, pose, resample, space
 from . import scene
 
 FPS_MODES = (
@@ -25,12 +25,15 @@ FPS_MODES = (
 
 def read_blender_motion(filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", report=print):
     """Parse ``filepath`` and convert it to Blender space; returns ``(motion, scale, unit)``."""
-    motion = bvh.read(filepath, report=report)
+    ch = bvh.read_channels(filepath, report=report)
+    factor, unit = _scale_of(ch, scale)
+    return space.to_blender(ch.to_motion(), factor, axis_forward, axis_up), factor, unit
+
+
+def _scale_of(ch, scale):
     if scale == "AUTO":
-        factor, unit = space.guess_scale(motion)
-    else:
-        factor, unit = float(scale), "given"
-    return space.to_blender(motion, factor, axis_forward, axis_up), factor, unit
+        return space.guess_scale(ch.rest_motion())
+    return float(scale), "given"
 
 
 def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", frame_start=1,
@@ -48,12 +51,15 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     Blender's importer) or "QUATERNION".  Raises ``painanim.bvh.BvhError`` for a
     malformed file, before anything in the scene changes.
     """
-    motion, factor, unit = read_blender_motion(filepath, scale=scale, axis_forward=axis_forward,
-                                               axis_up=axis_up, report=report)
+    ch = bvh.read_channels(filepath, report=report)
+    factor, unit = _scale_of(ch, scale)
     sc = context.scene
-    if fps_mode == "RESAMPLE":
-        motion = resample.resample(motion, scene.scene_fps(sc))
     name = bpy.path.display_name_from_filepath(os.fspath(filepath))
+    motion = None
+    if target is not None or fps_mode == "RESAMPLE":
+        motion = space.to_blender(ch.to_motion(), factor, axis_forward, axis_up)
+        if fps_mode == "RESAMPLE":
+            motion = resample.resample(motion, scene.scene_fps(sc))
     if target is not None:
         return _load_onto(context, target, motion, name, filepath, frame_start=frame_start,
                           action_name=action_name, fps_mode=fps_mode, roles=roles, target_roles=target_roles,
@@ -62,20 +68,35 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     old_fps = (sc.render.fps, sc.render.fps_base)
     old_range = (sc.frame_start, sc.frame_end)
     try:
-        ob, rig = scene.build_armature(context, motion.skeleton, name)
+        skeleton = (motion or space.to_blender(ch.rest_motion(), factor, axis_forward, axis_up)).skeleton
+        ob, rig = scene.build_armature(context, skeleton, name)
         created_ob, created_arm = ob, ob.data
-        if rotation_mode == "QUATERNION":
-            modes = "QUATERNION"
+        file_modes = {n: "QUATERNION" if rotation_mode == "QUATERNION" else (o or "XYZ")
+                      for n, o in zip(skeleton.names, skeleton.rot_orders)}
+        modes = [file_modes[n] for n in rig.skeleton.names]
+        if motion is None:
+            # One key per file frame: straight from the channel values (painanim.pose).
+            in_rig = [rig.skeleton.names.index(n) for n in skeleton.names]
+            locs, rots = pose.bone_channels(ch, space.axis_conversion(axis_forward, axis_up, "Y", "Z"), factor,
+                                            rig.rest_q[in_rig], [file_modes[n] for n in skeleton.names])
+            curves, values, groups = scene.pose_curves(
+                rig.skeleton.names, [(in_rig[j], v) for j, v in locs],
+                sorted(((in_rig[j], v) for j, v in rots), key=lambda item: item[0]), modes)
+            action, _slot = scene.write_pose_curves(ob, rig, curves, values, groups, ch.num_frames,
+                                                    action_name=action_name or name, frame_start=frame_start,
+                                                    rotation_mode=modes, owned=False, handles=False)
+            num_frames, fps = ch.num_frames, ch.fps
         else:
-            modes = [o if o else "XYZ" for o in motion.skeleton.rot_orders]
-        action, _slot = scene.write_motion(ob, motion, rig, action_name=action_name or name,
-                                           frame_start=frame_start, rotation_mode=modes, owned=False)
+            action, _slot = scene.write_motion(ob, motion, rig, action_name=action_name or name,
+                                               frame_start=frame_start, rotation_mode=modes, owned=False,
+                                               handles=False)
+            num_frames, fps = motion.num_frames, motion.fps
         created_action = action
         action["painanim_source"] = os.path.basename(os.fspath(filepath))
         if fps_mode == "SET_SCENE":
-            scene.set_scene_fps(sc, motion.fps)
+            scene.set_scene_fps(sc, fps)
         if update_scene_range:
-            last = frame_start + motion.num_frames - 1
+            last = frame_start + num_frames - 1
             if sc.frame_end < last:
                 sc.frame_end = last
     except Exception:
@@ -88,8 +109,8 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
         sc.render.fps, sc.render.fps_base = old_fps
         sc.frame_start, sc.frame_end = old_range
         raise
-    report({"INFO"}, f"Imported {name}: {len(motion.skeleton)} bones, {motion.num_frames} frames "
-                     f"at {motion.fps:.4g} fps, scale {factor:.4g} ({unit})")
+    report({"INFO"}, f"Imported {name}: {len(skeleton)} bones, {num_frames} frames "
+                     f"at {fps:.4g} fps, scale {factor:.4g} ({unit})")
     return ob, action
 
 

@@ -234,12 +234,17 @@ def new_action(name: str, slot_name: str, *, owned=True):
     return action, slot, cb
 
 
-def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, groups=None) -> None:
+def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, groups=None,
+                 handles=True) -> None:
     """Write keys for many F-curves at once.
 
     ``curves`` is a list of ``(data_path, index)``, ``values`` one column per curve
     (``(K, C)`` array, or a list of C arrays ``(K,)``), ``frames (K,)`` the key times; ``groups`` an optional group name per curve.
     Keys are LINEAR, written with ``keyframe_points.add`` + ``foreach_set``.
+    ``handles=False`` skips ``FCurve.update()`` (frames must be increasing): LINEAR keys
+    evaluate without their Bezier handles, and Blender's editors recompute handles
+    when a key's interpolation or position is edited.  Blender's own BVH importer
+    leaves them the same way; the import uses it for speed (a third of the writing).
     """
     frames = np.asarray(frames, dtype=np.float32)
     K = len(frames)
@@ -262,7 +267,8 @@ def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, 
         co[:, 1] = values[c]
         kp.foreach_set("co", co.ravel())
         kp.foreach_set("interpolation", interp)
-        fc.update()
+        if handles:
+            fc.update()
 
 
 def _bone_path(name: str, prop: str) -> str:
@@ -292,15 +298,7 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
     Binv = quat.conjugate(B)
     # Only the joints written: a layer of two arm bones converts two bones.
     basis = quat.mul(quat.mul(Binv[None, joints], motion.rotations[:, joints]), B[None, joints])
-    curves, cols, groups = [], [], []
-    for j in locations:
-        name = skel.names[j]
-        loc = quat.rotate(Binv[j], motion.translations[:, j] - skel.offsets[j])
-        path = _bone_path(name, "location")
-        for i in range(3):
-            curves.append((path, i))
-            cols.append(loc[:, i])
-            groups.append(name)
+    loc_values = [(j, quat.rotate(Binv[j], motion.translations[:, j] - skel.offsets[j])) for j in locations]
     modes = [rotation_mode] * J if isinstance(rotation_mode, str) else list(rotation_mode)
     values_of = {}
     for mode in dict.fromkeys(modes[j] for j in joints):
@@ -320,14 +318,32 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
             vals = euler_xyz(q, mode)
         for col, k in enumerate(ks):
             values_of[k] = vals[:, col]
-    prop = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
-    for k, j in enumerate(joints):
-        name = skel.names[j]
-        path, vals = _bone_path(name, prop.get(modes[j], "rotation_euler")), values_of[k]
+    return pose_curves(skel.names, loc_values, [(j, values_of[k]) for k, j in enumerate(joints)], modes)
+
+
+_ROTATION_PROP = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
+
+
+def pose_curves(names, locations, rotations, modes):
+    """``(curves, columns, groups)`` for :func:`write_curves` from per-joint channel values.
+
+    ``locations``/``rotations`` are lists of ``(joint, values (F, n))`` (location xyz;
+    Euler xyz, quaternion wxyz or axis-angle), ``modes`` the rotation mode per joint;
+    each bone's curves go in a group named after it.
+    """
+    curves, cols, groups = [], [], []
+    for j, vals in locations:
+        path = _bone_path(names[j], "location")
+        for i in range(3):
+            curves.append((path, i))
+            cols.append(vals[:, i])
+            groups.append(names[j])
+    for j, vals in rotations:
+        path = _bone_path(names[j], _ROTATION_PROP.get(modes[j], "rotation_euler"))
         for i in range(vals.shape[1]):
             curves.append((path, i))
             cols.append(vals[:, i])
-            groups.append(name)
+            groups.append(names[j])
     return curves, cols, groups
 
 
@@ -388,7 +404,7 @@ def _compat_sequence(ang: np.ndarray, alt: np.ndarray) -> np.ndarray:
 
 def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start: int = 1,
                  frame_times=None, rotation_mode="QUATERNION", assign=True, owned=True,
-                 joints=None, locations=None):
+                 joints=None, locations=None, handles=True):
     """Write ``motion`` (on ``rig.skeleton``, in the rig's space) as a new slotted action.
 
     Keys at ``frame_start + i`` (or at ``frame_times``), one per motion frame.
@@ -407,10 +423,26 @@ def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start:
         rotation_mode = [pbs[n].rotation_mode for n in rig.skeleton.names]
     curves, values, groups = pose_channels(motion, rig, joints=joints, locations=locations,
                                            rotation_mode=rotation_mode)
+    return write_pose_curves(ob, rig, curves, values, groups, motion.num_frames, action_name=action_name,
+                             frame_start=frame_start, frame_times=frame_times,
+                             rotation_mode=None if keep else rotation_mode, assign=assign, owned=owned,
+                             joints=joints, handles=handles)
+
+
+def write_pose_curves(ob, rig: Rig, curves, values, groups, num_frames: int, *, action_name: str,
+                      frame_start: int = 1, frame_times=None, rotation_mode=None, assign=True, owned=True,
+                      joints=None, handles=True):
+    """Write pose curves (from :func:`pose_channels` or :func:`pose_curves`) as a new slotted action.
+
+    Keys at ``frame_start + i`` (or at ``frame_times``).  ``rotation_mode`` (one mode or
+    one per joint) is set on the pose bones written (``joints``, default all); None
+    leaves the bones' modes alone.  Returns ``(action, slot)``.
+    """
     action, slot, cb = new_action(action_name, ob.name, owned=owned)
-    frames = (np.arange(motion.num_frames, dtype=float) + frame_start) if frame_times is None else frame_times
-    write_curves(cb, curves, frames, values, groups=groups)
-    if not keep:
+    frames = (np.arange(num_frames, dtype=float) + frame_start) if frame_times is None else frame_times
+    write_curves(cb, curves, frames, values, groups=groups, handles=handles)
+    if rotation_mode is not None:
+        pbs = ob.pose.bones
         modes = [rotation_mode] * len(rig.skeleton) if isinstance(rotation_mode, str) else rotation_mode
         for j in (range(len(rig.skeleton)) if joints is None else joints):
             pb = pbs[rig.skeleton.names[j]]

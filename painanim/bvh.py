@@ -26,6 +26,7 @@ import decimal
 import os
 import re
 import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -116,13 +117,23 @@ def read(path, *, report=None) -> Motion:
     without it they go to :mod:`warnings` as :class:`BvhWarning`.  Raises
     :class:`BvhError` for a malformed file and ``OSError`` if it cannot be read.
     """
+    return read_channels(path, report=report).to_motion()
+
+
+def read_channels(path, *, report=None) -> "Channels":
+    """Read a BVH file's skeleton and raw channel values (:class:`Channels`); see :func:`read`."""
     with open(path, "rb") as fh:
         data = fh.read()
-    return parse(data, path=path, report=report)
+    return parse_channels(data, path=path, report=report)
 
 
 def parse(data, *, path="<bvh>", report=None) -> Motion:
     """Parse BVH text (``str`` or ``bytes``); see :func:`read`."""
+    return parse_channels(data, path=path, report=report).to_motion()
+
+
+def parse_channels(data, *, path="<bvh>", report=None) -> "Channels":
+    """Parse BVH text (``str`` or ``bytes``) into :class:`Channels`."""
     if isinstance(data, bytes):
         nul = data.find(b"\x00")
         if nul >= 0:
@@ -299,28 +310,85 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
         warn(f"{os.path.basename(os.fspath(path))}: header says Frames: {declared} but the file has "
              f"{n_frames} frame lines; using {n_frames}")
 
-    J = len(names)
-    offsets = np.asarray(offsets, dtype=float)
-    translations = np.broadcast_to(offsets, (n_frames, J, 3)).copy()
-    rotations = np.empty((n_frames, J, 4))
-    rotations[:] = (1.0, 0.0, 0.0, 0.0)
-    for j, cmap in enumerate(chan_map):
-        if has_pos[j]:
-            translations[:, j] = 0.0
-        angles = np.zeros((n_frames, 3))
-        order = orders[j]
-        for col, kind in cmap:
-            if kind < 3:
-                translations[:, j, kind] = values[:, col]
-            else:
-                angles[:, order.index(_AXES[kind - 3])] = values[:, col]
-        if order:
-            rotations[:, j] = quat.from_euler(np.radians(angles), order)
-    skel = Skeleton(names, parents, offsets, np.asarray(end_sites, dtype=float), orders, has_pos,
-                    [[kind for _, kind in cmap] for cmap in chan_map])
+    skel = Skeleton(names, parents, np.asarray(offsets, dtype=float), np.asarray(end_sites, dtype=float), orders,
+                    has_pos, [[kind for _, kind in cmap] for cmap in chan_map])
     stem = os.path.splitext(os.path.basename(os.fspath(path)))[0] if path else ""
-    return Motion(skel, translations, rotations, fps=fps, up="Y", unit="file",
-                  forward="Z", name=stem, warnings=warn_list)
+    return Channels(skel, values, fps, name=stem, warnings=warn_list)
+
+
+@dataclass(eq=False)
+class Channels:
+    """A BVH file as it is written: the skeleton and one row of channel values per frame.
+
+    ``values (F, C)``: the MOTION lines, file units and degrees, the columns in the
+    order the CHANNELS lines list them (``skeleton.channel_layout`` says which joint and
+    channel each is).  :meth:`to_motion` turns it into a :class:`Motion` (file space);
+    the importer also converts it straight to bone channels (:mod:`painanim.pose`).
+    """
+
+    skeleton: Skeleton
+    values: np.ndarray
+    fps: float
+    name: str = ""
+    warnings: list = field(default_factory=list)
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.values)
+
+    def joint_columns(self):
+        """Per joint: ``(position_columns (3,), rotation_columns (3,))`` into ``values``,
+        axes X/Y/Z for positions and in the joint's rotation order for rotations; -1
+        where the file has no such channel (it reads as 0)."""
+        skel = self.skeleton
+        out = []
+        column = 0
+        for j, kinds in enumerate(skel.channel_layout):
+            pos = [-1, -1, -1]
+            rot = [-1, -1, -1]
+            order = skel.rot_orders[j]
+            for kind in kinds:
+                if kind < 3:
+                    pos[kind] = column
+                else:
+                    rot[order.index(_AXES[kind - 3])] = column
+                column += 1
+            out.append((pos, rot))
+        return out
+
+    def rest_motion(self) -> Motion:
+        """The skeleton at rest as a one-frame Motion (for scale guesses and conversions)."""
+        skel = self.skeleton
+        J = len(skel)
+        return Motion(skel, np.broadcast_to(skel.offsets, (1, J, 3)).copy(),
+                      np.tile([1.0, 0.0, 0.0, 0.0], (1, J, 1)), fps=self.fps, up="Y", unit="file",
+                      forward="Z", name=self.name)
+
+    def to_motion(self) -> Motion:
+        """The motion in the file's axes and units (rotations as quaternions)."""
+        skel = self.skeleton
+        F, J = self.num_frames, len(skel)
+        values = self.values
+        cols = self.joint_columns()
+        if any(c < 0 for j, (pos, rot) in enumerate(cols) if skel.rot_orders[j] for c in rot) or any(
+                c < 0 for j, (pos, _) in enumerate(cols) if skel.position_channels[j] for c in pos):
+            # A channel the file leaves out reads as 0: an extra zero column stands in.
+            values = np.concatenate((values, np.zeros((F, 1))), axis=1)
+        translations = np.broadcast_to(skel.offsets, (F, J, 3)).copy()
+        pos_joints = [j for j in range(J) if skel.position_channels[j]]
+        if pos_joints:
+            translations[:, pos_joints] = values[:, [cols[j][0] for j in pos_joints]]
+        rotations = np.zeros((F, J, 4))
+        rotations[..., 0] = 1.0
+        by_order = {}
+        for j, order in enumerate(skel.rot_orders):
+            if order:
+                by_order.setdefault(order, []).append(j)
+        for order, joints in by_order.items():
+            angles = np.radians(values[:, [cols[j][1] for j in joints]])
+            rotations[:, joints] = quat.from_euler(angles, order)
+        return Motion(skel, translations, rotations, fps=self.fps, up="Y", unit="file",
+                      forward="Z", name=self.name, warnings=list(self.warnings))
 
 
 def _fmt(a):

@@ -146,9 +146,40 @@ def from_euler(angles: np.ndarray, order: str = "XYZ") -> np.ndarray:
     """Quaternions of Euler angles ``(..., 3)`` (radians) given in ``order``."""
     angles = np.asarray(angles, dtype=float)
     order = order.upper()
-    q = _axis_quat(_AXIS[order[0]], angles[..., 0])
-    q = mul(q, _axis_quat(_AXIS[order[1]], angles[..., 1]))
-    return mul(q, _axis_quat(_AXIS[order[2]], angles[..., 2]))
+    if sorted(order) != ["X", "Y", "Z"]:
+        # Repeated axes ("XYX") are composed one axis at a time.
+        q = _axis_quat(_AXIS[order[0]], angles[..., 0])
+        q = mul(q, _axis_quat(_AXIS[order[1]], angles[..., 1]))
+        return mul(q, _axis_quat(_AXIS[order[2]], angles[..., 2]))
+    return _from_euler_closed(angles, order)
+
+
+def _from_euler_closed(angles, order):
+    """q_a(t1) q_b(t2) q_c(t3) for a permutation (a, b, c) of XYZ, written out.
+
+    With e_a x e_b = eps e_c (eps = +1 for XYZ, YZX, ZXY, else -1) the product is
+    w = c1 c2 c3 - eps s1 s2 s3, a: s1 c2 c3 + eps c1 s2 s3, b: c1 s2 c3 - eps s1 c2 s3,
+    c: c1 c2 s3 + eps s1 s2 c3.  Keeps the dtype of ``angles``.
+    """
+    a, b, c = (_AXIS[ch] for ch in order)
+    eps = 1.0 if (b - a) % 3 == 1 else -1.0
+    half = 0.5 * angles
+    cs, sn = np.cos(half), np.sin(half)
+    c1, c2, c3 = cs[..., 0], cs[..., 1], cs[..., 2]
+    s1, s2, s3 = sn[..., 0], sn[..., 1], sn[..., 2]
+    c1c2, s1s2, c1s2, s1c2 = c1 * c2, s1 * s2, c1 * s2, s1 * c2
+    q = np.empty(angles.shape[:-1] + (4,), dtype=angles.dtype)
+    if eps > 0:
+        q[..., 0] = c1c2 * c3 - s1s2 * s3
+        q[..., 1 + a] = s1c2 * c3 + c1s2 * s3
+        q[..., 1 + b] = c1s2 * c3 - s1c2 * s3
+        q[..., 1 + c] = c1c2 * s3 + s1s2 * c3
+    else:
+        q[..., 0] = c1c2 * c3 + s1s2 * s3
+        q[..., 1 + a] = s1c2 * c3 - c1s2 * s3
+        q[..., 1 + b] = c1s2 * c3 + s1c2 * s3
+        q[..., 1 + c] = c1c2 * s3 - s1s2 * c3
+    return q
 
 
 def to_euler(q: np.ndarray, order: str = "XYZ") -> np.ndarray:

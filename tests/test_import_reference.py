@@ -12,7 +12,8 @@ import pytest
 
 from conftest import all_bvh_files
 
-from painanim import bvh, space
+from painanim import bvh, quat, space
+from painanim.motion import reorder_joints
 
 FILES = all_bvh_files()
 TOL = 1e-4
@@ -61,3 +62,71 @@ def test_our_operator_matches_core(bl, path, rotation_mode):
     heads = _heads_by_name(bl, ob, motion.skeleton.names, frames + 1)
     err = np.abs(heads - pos[frames]).max()
     assert err <= TOL * motion.figure_height(), f"{path.name}: max error {err:.3g}"
+
+
+def _curve_arrays(scene_mod, action, slot):
+    out = {}
+    for fc in scene_mod.channelbag_for(action, slot).fcurves:
+        kp = fc.keyframe_points
+        co = np.empty(2 * len(kp), dtype=np.float32)
+        kp.foreach_get("co", co)
+        out[(fc.data_path, fc.array_index)] = co.reshape(-1, 2).astype(float)
+    return out
+
+
+def _angle_between(qa, qb):
+    qa, qb = quat.normalize(qa), quat.normalize(qb)
+    d = np.minimum(np.linalg.norm(qa - qb, axis=-1), np.linalg.norm(qa + qb, axis=-1))
+    return 4.0 * np.arcsin(np.clip(0.5 * d, 0.0, 1.0))
+
+
+@pytest.mark.parametrize("rotation_mode", ["NATIVE", "QUATERNION"])
+@pytest.mark.parametrize("path", FILES, ids=[p.name for p in FILES])
+def test_import_writes_what_the_motion_route_writes(bl, path, rotation_mode):
+    """The operator keys a new armature straight from the channel values (painanim.pose,
+    float32); writing the same clip through the general route (core Motion ->
+    scene.write_motion, float64) onto the same armature gives the same curves: same
+    paths and key times, rotations within 2e-5 rad, locations within 1e-6 relative."""
+    bpy = bl.bpy
+    scene_mod = bl.sub("operators.scene")
+    importer = bl.sub("operators.bvh_import")
+    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+                                       rotation_mode=rotation_mode) == {"FINISHED"}
+    ob = bpy.context.view_layer.objects.active
+    ad = ob.animation_data
+    ours = _curve_arrays(scene_mod, ad.action, ad.action_slot)
+    motion, _, _ = importer.read_blender_motion(path, scale=1.0, report=lambda *a: None)
+    rig = scene_mod.rig_from_armature(ob)
+    # The file's exact offsets (as the importer's own Rig has), not matrix_local's float32.
+    rig.skeleton = reorder_joints(motion, rig.skeleton.names).skeleton
+    names = rig.skeleton.names
+    locations = [names.index(motion.skeleton.names[j]) for j in range(len(motion.skeleton))
+                 if motion.skeleton.position_channels[j]]
+    action, slot = scene_mod.write_motion(ob, motion, rig, action_name="reference", rotation_mode="KEEP",
+                                          assign=False, locations=locations)
+    ref = _curve_arrays(scene_mod, action, slot)
+    assert sorted(ours) == sorted(ref)
+    for key in ours:
+        assert np.array_equal(ours[key][:, 0], ref[key][:, 0])
+        if key[0].endswith(".location"):
+            scale = max(1.0, np.abs(ref[key][:, 1]).max())
+            assert np.abs(ours[key][:, 1] - ref[key][:, 1]).max() <= 1e-6 * scale, key
+    for pb in ob.pose.bones:
+        if pb.rotation_mode == "QUATERNION":
+            prop, n = "rotation_quaternion", 4
+        else:
+            prop, n = "rotation_euler", 3
+        path_ = f'pose.bones["{pb.name}"].{prop}'
+        a = np.stack([ours[(path_, i)][:, 1] for i in range(n)], axis=-1)
+        b = np.stack([ref[(path_, i)][:, 1] for i in range(n)], axis=-1)
+        if n == 4:
+            qa, qb = a, b
+            assert (np.sum(a[1:] * a[:-1], axis=-1) >= 0.0).all()
+        else:
+            order = pb.rotation_mode[::-1]
+            idx = ["XYZ".index(c) for c in order]
+            qa, qb = quat.from_euler(a[:, idx], order), quat.from_euler(b[:, idx], order)
+            # Same continuity choices as the general route, up to float32 near gimbal lock.
+            assert np.abs(a - b).max() < 5e-3, (pb.name, np.abs(a - b).max())
+        err = _angle_between(qa, qb).max()
+        assert err < 2e-5, (pb.name, err)

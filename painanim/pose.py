@@ -1,0 +1,220 @@
+"""BVH channel values straight to the pose-bone channels of an armature built from them.
+
+The importer's path for a new armature: no quaternion Motion in between.  For joint
+``j`` with file rotation ``R_j`` (its Euler channels in the file's order), the bone's
+pose rotation is the file rotation seen from the bone's rest frame,
+
+    basis_j = B_j^-1 (C R_j C^-1) B_j,
+
+``C`` the axis conversion to Blender space and ``B_j`` the bone's armature-space rest
+orientation.  As quaternions that is the file quaternion with its vector part rotated
+by ``N_j = B_j^T C`` (``w`` is unchanged), so the whole conversion is one quaternion
+product per joint and frame, a 3x3 product, and the Euler extraction of the rotation
+mode.  Locations (joints with position channels) are ``scale * N_j (t - offset_j)``.
+
+Rotations run in float32, the precision F-curve keys are stored in, with the angle
+unwrapping done in whole turns so long clips do not accumulate rounding; locations
+are computed in float64 (translation minus offset cancels) and rounded at the end.  The result
+equals converting ``Channels.to_motion()`` with :func:`painanim.space.to_blender` and
+taking ``B^-1 q B`` per bone (a test holds the two together).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import quat
+from .bvh import Channels
+
+_TWO_PI = np.float32(2.0 * np.pi)
+_PI = np.float32(np.pi)
+_DEG = np.float32(np.pi / 180.0)
+# Below this the middle Euler angle is at +-90 degrees for float32 data (gimbal lock).
+_GIMBAL = np.float32(1e-6)
+
+
+def bone_channels(ch: Channels, rotation, scale: float, rest_q, modes):
+    """Pose-bone channel values for every joint of ``ch.skeleton``.
+
+    ``rotation (3, 3)`` converts the file's axes to the armature's, ``scale`` file units
+    to armature units, ``rest_q (J, 4)`` the bones' armature-space rest orientations in
+    the skeleton's joint order, ``modes`` one Blender rotation mode per joint (an Euler
+    mode such as "ZYX", or "QUATERNION").  Returns ``(locations, rotations)``: lists of
+    ``(joint, values)`` with float32 ``values (F, 3)`` for the joints with position
+    channels, and ``(F, 3)`` Euler angles (X, Y, Z components) or ``(F, 4)`` quaternions
+    (w, x, y, z; continuous in sign) for every joint.
+    """
+    skel = ch.skeleton
+    F, J = ch.num_frames, len(skel)
+    modes = list(modes)
+    if len(modes) != J:
+        raise ValueError(f"expected {J} rotation modes, got {len(modes)}")
+    cols = ch.joint_columns()
+    C = np.asarray(rotation, dtype=float)
+    N = np.swapaxes(quat.to_matrix(np.asarray(rest_q, dtype=float)), -1, -2) @ C   # (J, 3, 3)
+    values = ch.values.astype(np.float32)
+    if any(c < 0 for pos, rot in cols for c in pos + rot):
+        values = np.concatenate((values, np.zeros((F, 1), np.float32)), axis=1)   # column -1 reads 0
+
+    locations = []
+    for j in range(J):
+        if skel.position_channels[j]:
+            # float64 until the end: translation minus offset cancels (Bandai: ~100 cm each).
+            pos = cols[j][0]
+            t = np.where(np.array(pos) < 0, 0.0, ch.values[:, pos]) - skel.offsets[j]
+            locations.append((j, (t @ (float(scale) * N[j]).T).astype(np.float32)))
+
+    rotations = {}
+    groups = {}
+    for j in range(J):
+        groups.setdefault((skel.rot_orders[j], modes[j]), []).append(j)
+    for (order, mode), js in groups.items():
+        if order:
+            ang = values[:, [cols[j][1] for j in js]] * _DEG                       # (F, G, 3)
+            q = quat._from_euler_closed(ang, order)
+            v = q[..., 1:]
+            n = N[js].astype(np.float32)                                            # (G, 3, 3)
+            a_, b_, c_ = v[..., 0], v[..., 1], v[..., 2]
+            x = n[:, 0, 0] * a_ + n[:, 0, 1] * b_ + n[:, 0, 2] * c_
+            y = n[:, 1, 0] * a_ + n[:, 1, 1] * b_ + n[:, 1, 2] * c_
+            z = n[:, 2, 0] * a_ + n[:, 2, 1] * b_ + n[:, 2, 2] * c_
+            w = q[..., 0]
+        else:
+            w = np.ones((F, len(js)), np.float32)
+            x = y = z = np.zeros((F, len(js)), np.float32)
+        if mode == "QUATERNION":
+            out = _continuous_quat(np.stack((w, x, y, z), axis=-1))
+        else:
+            out = euler_from_quat(w, x, y, z, mode)
+        for g, j in enumerate(js):
+            rotations[j] = out[:, g]
+    return locations, [(j, rotations[j]) for j in range(J)]
+
+
+def _continuous_quat(q: np.ndarray) -> np.ndarray:
+    """Flip signs along frames so consecutive quaternions are on the same hemisphere."""
+    d = np.einsum("fgk,fgk->fg", q[1:], q[:-1])
+    flips = np.cumsum(d < 0.0, axis=0) % 2 == 1
+    q[1:][flips] *= -1.0
+    return q
+
+
+def euler_from_quat(w, x, y, z, mode: str) -> np.ndarray:
+    """Blender ``rotation_euler`` values ``(F, G, 3)`` (X, Y, Z) for rotation mode ``mode``.
+
+    ``w, x, y, z (F, G)`` unit quaternions, frames along axis 0.  Blender's mode "ABC"
+    means ``R = R_C R_B R_A``.  Continuous along frames: of the two Euler solutions each
+    frame takes the one nearer the previous frame (as Blender's ``to_euler(mode,
+    compat)``), and angles are unwrapped by whole turns.  Same formulas as
+    :func:`painanim.quat.to_euler`, in the dtype given.
+    """
+    order = mode[::-1]
+    i, j, k = ("XYZ".index(c) for c in order)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+
+    def m(r, c):
+        if r == c:
+            return 1.0 - 2.0 * ((yy + zz, xx + zz, xx + yy)[r])
+        s = {(0, 1): (xy, -wz), (1, 0): (xy, wz), (0, 2): (xz, wy), (2, 0): (xz, -wy),
+             (1, 2): (yz, -wx), (2, 1): (yz, wx)}[(r, c)]
+        return 2.0 * (s[0] + s[1])
+
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    m_ii, m_ij, m_ik = m(i, i), m(i, j), m(i, k)
+    m_jk, m_kk, m_kj, m_jj = m(j, k), m(k, k), m(k, j), m(j, j)
+    cb = np.hypot(m_ii, m_ij)
+    b = np.arctan2(np.clip(sign * m_ik, -1.0, 1.0), cb)
+    a = np.arctan2(-sign * m_jk, m_kk)
+    gimbal = cb < _GIMBAL
+    if gimbal.any():
+        a = np.where(gimbal, np.arctan2(sign * m_kj, m_jj), a)
+    sa, ca = np.sin(a), np.cos(a)
+    c = np.arctan2(sign * ca * m(j, i) + sa * m(k, i), ca * m_jj + sign * sa * m_kj)
+    out = np.empty(a.shape + (3,), dtype=a.dtype)
+    for axis, comp in zip((i, j, k), _continuous(a, b, c)):
+        out[..., axis] = comp
+    return out
+
+
+def _continuous(a, b, c):
+    """:func:`_compat_sequence` for angle arrays ``(F, G)``, joint by joint.
+
+    Most joints never come near a flip between the two Euler solutions (every step
+    under 1 radian modulo whole turns, frame 0 nearer zero than its other solution):
+    they only lose their whole-turn jumps.  The others take the full choice.  The
+    arrays may be modified in place.
+    """
+    comps = [a, b, c]
+    if len(a) < 2:
+        return comps
+    bad = (_wrapped_abs(a[0] + _PI) + _wrapped_abs(_PI - b[0]) + _wrapped_abs(c[0] + _PI)
+           < np.abs(a[0]) + np.abs(b[0]) + np.abs(c[0]))
+    turns_of = []
+    for x in comps:
+        d = x[1:] - x[:-1]
+        if np.abs(d).max() < 1.0:
+            turns_of.append(None)
+            continue
+        turns = _turns(d)
+        bad |= np.abs(d - _TWO_PI * turns).max(axis=0) >= 1.0
+        turns_of.append(turns)
+    for x, turns in zip(comps, turns_of):
+        if turns is not None:
+            cols = turns.any(axis=0) & ~bad
+            if cols.any():
+                x[1:, cols] -= _TWO_PI * np.cumsum(turns[:, cols], axis=0)
+    if bad.any():
+        g = np.nonzero(bad)[0]
+        ang = _compat_sequence(np.stack((a[:, g], b[:, g], c[:, g]), axis=-1),
+                               np.stack((a[:, g] + _PI, _PI - b[:, g], c[:, g] + _PI), axis=-1))
+        for n, x in enumerate(comps):
+            x[:, g] = ang[..., n]
+    return comps
+
+
+def _wrapped_abs(d):
+    return np.abs(d - _TWO_PI * _turns(d))
+
+
+def _turns(d):
+    """Whole turns in angle differences ``d``: ``d - 2 pi turns`` lies in [-pi, pi]."""
+    return np.rint(d / _TWO_PI)
+
+
+def _unwrap(ang):
+    """Remove whole-turn jumps between consecutive frames (in whole turns, no drift)."""
+    if len(ang) < 2:
+        return ang
+    k = np.cumsum(_turns(ang[1:] - ang[:-1]), axis=0)
+    out = ang.copy()
+    out[1:] -= _TWO_PI * k
+    return out
+
+
+def _wrapped_abs_sum(d):
+    return np.abs(d - _TWO_PI * _turns(d)).sum(axis=-1)
+
+
+def _compat_sequence(ang, alt):
+    """Pick per frame between the two Euler solutions for continuity, then unwrap.
+
+    Staying with a solution or switching to the other is decided per frame by which is
+    nearer the previous frame (angles compared modulo 2 pi); the running parity of the
+    switches says which solution each frame uses.  Frame 0 takes the solution nearer
+    zero, as Blender's compat conversion from (0, 0, 0) does.
+    """
+    if len(ang) == 0:
+        return ang
+    steps = ang[1:] - ang[:-1]
+    wrapped = steps - _TWO_PI * _turns(steps)
+    first = _wrapped_abs_sum(alt[0]) < np.abs(ang[0] - _TWO_PI * _turns(ang[0])).sum(axis=-1)
+    if len(steps) == 0 or (np.abs(wrapped).max() < 1.0 and not first.any()):
+        # No frame comes near a flip (the usual case): unwrapping is all it takes.
+        return _unwrap(ang)
+    stay = np.abs(wrapped).sum(axis=-1)
+    switch = _wrapped_abs_sum(alt[1:] - ang[:-1])
+    use_alt = np.concatenate((first[None], switch < stay), axis=0)
+    use_alt = np.cumsum(use_alt, axis=0) % 2 == 1
+    return _unwrap(np.where(use_alt[..., None], alt, ang))
