@@ -234,13 +234,17 @@ def new_action(name: str, slot_name: str, *, owned=True):
     return action, slot, cb
 
 
+_TEMPLATE_PATH = "painanim_key_template"
+
+
 def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, groups=None,
                  handles=True) -> None:
     """Write keys for many F-curves at once.
 
     ``curves`` is a list of ``(data_path, index)``, ``values`` one column per curve
     (``(K, C)`` array, or a list of C arrays ``(K,)``), ``frames (K,)`` the key times; ``groups`` an optional group name per curve.
-    Keys are LINEAR, written with ``keyframe_points.add`` + ``foreach_set``.
+    Keys are LINEAR, written with ``foreach_set`` into curves copied from a LINEAR
+    template (Blender 5.0+) or made with ``keyframe_points.add`` (4.5).
     ``handles=False`` skips ``FCurve.update()`` (frames must be increasing): LINEAR keys
     evaluate without their Bezier handles, and Blender's editors recompute handles
     when a key's interpolation or position is edited.  Blender's own BVH importer
@@ -253,22 +257,41 @@ def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, 
     interp = np.full(K, LINEAR, dtype=np.int32)
     if isinstance(values, np.ndarray):
         values = values.T            # one row per curve
+    fcurves = channelbag.fcurves
+    # Blender 5.0+ copies an F-curve with its keys: one template per array index with K
+    # LINEAR keys, copied for each curve, replaces keyframe_points.add and the per-key
+    # interpolation write (a quarter of the time for long clips).
+    templates = {} if K and hasattr(fcurves, "new_from_fcurve") else None
     group_cache = {}
-    for c, (path, index) in enumerate(curves):
-        fc = channelbag.fcurves.new(path, index=index)
-        if groups is not None and groups[c]:
-            g = group_cache.get(groups[c])
-            if g is None:
-                g = channelbag.groups.get(groups[c]) or channelbag.groups.new(groups[c])
-                group_cache[groups[c]] = g
-            fc.group = g
-        kp = fc.keyframe_points
-        kp.add(K)
-        co[:, 1] = values[c]
-        kp.foreach_set("co", co.ravel())
-        kp.foreach_set("interpolation", interp)
-        if handles:
-            fc.update()
+    try:
+        for c, (path, index) in enumerate(curves):
+            if templates is not None:
+                tmpl = templates.get(index)
+                if tmpl is None:
+                    tmpl = templates[index] = fcurves.new(_TEMPLATE_PATH, index=index)
+                    tmpl.keyframe_points.add(K)
+                    tmpl.keyframe_points.foreach_set("interpolation", interp)
+                fc = fcurves.new_from_fcurve(tmpl, data_path=path)
+            else:
+                fc = fcurves.new(path, index=index)
+            if groups is not None and groups[c]:
+                g = group_cache.get(groups[c])
+                if g is None:
+                    g = channelbag.groups.get(groups[c]) or channelbag.groups.new(groups[c])
+                    group_cache[groups[c]] = g
+                fc.group = g
+            kp = fc.keyframe_points
+            if templates is None:
+                kp.add(K)
+            co[:, 1] = values[c]
+            kp.foreach_set("co", co.ravel())
+            if templates is None:
+                kp.foreach_set("interpolation", interp)
+            if handles:
+                fc.update()
+    finally:
+        for tmpl in (templates or {}).values():
+            fcurves.remove(tmpl)
 
 
 def _bone_path(name: str, prop: str) -> str:

@@ -28,7 +28,7 @@ from .bvh import Channels
 
 _TWO_PI = np.float32(2.0 * np.pi)
 _PI = np.float32(np.pi)
-_DEG = np.float32(np.pi / 180.0)
+_HALF_DEG = np.float32(np.pi / 360.0)
 # Below this the middle Euler angle is at +-90 degrees for float32 data (gimbal lock).
 _GIMBAL = np.float32(1e-6)
 
@@ -52,9 +52,10 @@ def bone_channels(ch: Channels, rotation, scale: float, rest_q, modes):
     cols = ch.joint_columns()
     C = np.asarray(rotation, dtype=float)
     N = np.swapaxes(quat.to_matrix(np.asarray(rest_q, dtype=float)), -1, -2) @ C   # (J, 3, 3)
-    values = ch.values.astype(np.float32)
+    # One contiguous row per channel: every array below is (joints, frames).
+    rows = ch.values.astype(np.float32).T.copy()
     if any(c < 0 for pos, rot in cols for c in pos + rot):
-        values = np.concatenate((values, np.zeros((F, 1), np.float32)), axis=1)   # column -1 reads 0
+        rows = np.concatenate((rows, np.zeros((1, F), np.float32)))   # column -1 reads 0
 
     locations = []
     for j in range(J):
@@ -69,23 +70,24 @@ def bone_channels(ch: Channels, rotation, scale: float, rest_q, modes):
     for j in range(J):
         groups.setdefault((skel.rot_orders[j], modes[j]), []).append(j)
     for (order, mode), js in groups.items():
+        G = len(js)
         if order:
-            ang = values[:, [cols[j][1] for j in js]] * _DEG                       # (F, G, 3)
-            q = quat._from_euler_closed(ang, order)
-            v = q[..., 1:]
-            n = N[js].astype(np.float32)                                            # (G, 3, 3)
-            a_, b_, c_ = v[..., 0], v[..., 1], v[..., 2]
-            x = n[:, 0, 0] * a_ + n[:, 0, 1] * b_ + n[:, 0, 2] * c_
-            y = n[:, 1, 0] * a_ + n[:, 1, 1] * b_ + n[:, 1, 2] * c_
-            z = n[:, 2, 0] * a_ + n[:, 2, 1] * b_ + n[:, 2, 2] * c_
-            w = q[..., 0]
+            idx = np.array([cols[j][1] for j in js])                                # (G, 3)
+            half = [rows[idx[:, n]] * _HALF_DEG for n in range(3)]                  # (G, F) each
+            w, qx, qy, qz = quat.euler_product([np.cos(h) for h in half], [np.sin(h) for h in half], order)
+            n = N[js].astype(np.float32)[..., None]                                 # (G, 3, 3, 1)
+            x = n[:, 0, 0] * qx + n[:, 0, 1] * qy + n[:, 0, 2] * qz
+            y = n[:, 1, 0] * qx + n[:, 1, 1] * qy + n[:, 1, 2] * qz
+            z = n[:, 2, 0] * qx + n[:, 2, 1] * qy + n[:, 2, 2] * qz
         else:
-            w = np.ones((F, len(js)), np.float32)
-            x = y = z = np.zeros((F, len(js)), np.float32)
+            w = np.ones((G, F), np.float32)
+            x = y = z = np.zeros((G, F), np.float32)
         if mode == "QUATERNION":
-            out = _continuous_quat(np.stack((w, x, y, z), axis=-1))
+            q = np.empty((4, G, F), np.float32)
+            q[0], q[1], q[2], q[3] = w, x, y, z
+            out = _continuous_quat(q.T)                                             # (F, G, 4) view
         else:
-            out = euler_from_quat(w, x, y, z, mode)
+            out = euler_from_quat(w.T, x.T, y.T, z.T, mode)                         # (F, G, 3)
         for g, j in enumerate(js):
             rotations[j] = out[:, g]
     return locations, [(j, rotations[j]) for j in range(J)]
@@ -132,7 +134,9 @@ def euler_from_quat(w, x, y, z, mode: str) -> np.ndarray:
         a = np.where(gimbal, np.arctan2(sign * m_kj, m_jj), a)
     sa, ca = np.sin(a), np.cos(a)
     c = np.arctan2(sign * ca * m(j, i) + sa * m(k, i), ca * m_jj + sign * sa * m_kj)
-    out = np.empty(a.shape + (3,), dtype=a.dtype)
+    # Laid out so each (frame-long) output column is contiguous when frames are the
+    # inputs' fastest axis, as bone_channels passes them.
+    out = np.empty((3,) + a.shape[::-1], dtype=a.dtype).T
     for axis, comp in zip((i, j, k), _continuous(a, b, c)):
         out[..., axis] = comp
     return out

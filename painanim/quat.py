@@ -155,31 +155,40 @@ def from_euler(angles: np.ndarray, order: str = "XYZ") -> np.ndarray:
 
 
 def _from_euler_closed(angles, order):
-    """q_a(t1) q_b(t2) q_c(t3) for a permutation (a, b, c) of XYZ, written out.
+    """:func:`from_euler` for a permutation of XYZ, written out; keeps the dtype of ``angles``."""
+    half = 0.5 * angles
+    cs, sn = np.cos(half), np.sin(half)
+    q = np.empty(angles.shape[:-1] + (4,), dtype=angles.dtype)
+    for n, comp in enumerate(euler_product((cs[..., 0], cs[..., 1], cs[..., 2]),
+                                           (sn[..., 0], sn[..., 1], sn[..., 2]), order)):
+        q[..., n] = comp
+    return q
+
+
+def euler_product(cs, sn, order):
+    """``(w, x, y, z)`` of ``q_a(t1) q_b(t2) q_c(t3)`` for a permutation ``(a, b, c)`` of
+    XYZ, from the cosines ``cs`` and sines ``sn`` of the half angles (three arrays each).
 
     With e_a x e_b = eps e_c (eps = +1 for XYZ, YZX, ZXY, else -1) the product is
     w = c1 c2 c3 - eps s1 s2 s3, a: s1 c2 c3 + eps c1 s2 s3, b: c1 s2 c3 - eps s1 c2 s3,
-    c: c1 c2 s3 + eps s1 s2 c3.  Keeps the dtype of ``angles``.
+    c: c1 c2 s3 + eps s1 s2 c3.
     """
     a, b, c = (_AXIS[ch] for ch in order)
-    eps = 1.0 if (b - a) % 3 == 1 else -1.0
-    half = 0.5 * angles
-    cs, sn = np.cos(half), np.sin(half)
-    c1, c2, c3 = cs[..., 0], cs[..., 1], cs[..., 2]
-    s1, s2, s3 = sn[..., 0], sn[..., 1], sn[..., 2]
+    c1, c2, c3 = cs
+    s1, s2, s3 = sn
     c1c2, s1s2, c1s2, s1c2 = c1 * c2, s1 * s2, c1 * s2, s1 * c2
-    q = np.empty(angles.shape[:-1] + (4,), dtype=angles.dtype)
-    if eps > 0:
-        q[..., 0] = c1c2 * c3 - s1s2 * s3
-        q[..., 1 + a] = s1c2 * c3 + c1s2 * s3
-        q[..., 1 + b] = c1s2 * c3 - s1c2 * s3
-        q[..., 1 + c] = c1c2 * s3 + s1s2 * c3
+    xyz = [None, None, None]
+    if (b - a) % 3 == 1:
+        w = c1c2 * c3 - s1s2 * s3
+        xyz[a] = s1c2 * c3 + c1s2 * s3
+        xyz[b] = c1s2 * c3 - s1c2 * s3
+        xyz[c] = c1c2 * s3 + s1s2 * c3
     else:
-        q[..., 0] = c1c2 * c3 + s1s2 * s3
-        q[..., 1 + a] = s1c2 * c3 - c1s2 * s3
-        q[..., 1 + b] = c1s2 * c3 + s1c2 * s3
-        q[..., 1 + c] = c1c2 * s3 - s1s2 * c3
-    return q
+        w = c1c2 * c3 + s1s2 * s3
+        xyz[a] = s1c2 * c3 - c1s2 * s3
+        xyz[b] = c1s2 * c3 + s1c2 * s3
+        xyz[c] = c1c2 * s3 - s1s2 * c3
+    return w, xyz[0], xyz[1], xyz[2]
 
 
 def to_euler(q: np.ndarray, order: str = "XYZ") -> np.ndarray:
