@@ -288,23 +288,23 @@ def parse_channels(data, *, path="<bvh>", report=None) -> "Channels":
     # Motion lines: the rest of the file, blank lines skipped.
     first = lines.pos
     raw = lines.raw[first:]
-    keep = [i for i, s in enumerate(raw) if s.strip()]
-    n_frames = len(keep)
-    if n_frames == 0:
+    if not any(s.strip() for s in raw):
         raise BvhError(path, lines.nraw + 1, "expected at least one frame of motion data, found none")
     values = None
     if column:
         try:
-            # numpy's C reader checks that every line has the same number of values (a
-            # total count alone lets a short line and a long one cancel out).
-            values = np.loadtxt([raw[i] for i in keep], dtype=float, comments=None, ndmin=2)
+            # numpy's C reader skips blank lines and checks that every line has the same
+            # number of values (a total count alone lets a short line and a long one
+            # cancel out).
+            values = np.loadtxt(raw, dtype=float, comments=None, ndmin=2)
         except ValueError:
             values = None
-    if values is None or values.shape != (n_frames, column) or not np.isfinite(values).all():
+    if values is None or values.shape[1] != column or not np.isfinite(values).all():
         # Slow path: says which line is wrong, and reads what float() reads but numpy
         # does not ("1_0"), as Blender's importer would.
-        values = np.array([_floats(lines, raw[i].split(), first + i + 1, column, "one frame of channel values")
-                           for i in keep], dtype=float)
+        values = np.array([_floats(lines, s.split(), first + i + 1, column, "one frame of channel values")
+                           for i, s in enumerate(raw) if s.strip()], dtype=float)
+    n_frames = len(values)
     values = values.reshape(n_frames, column)
     if declared != n_frames:
         warn(f"{os.path.basename(os.fspath(path))}: header says Frames: {declared} but the file has "

@@ -29,6 +29,7 @@ from .bvh import Channels
 _TWO_PI = np.float32(2.0 * np.pi)
 _PI = np.float32(np.pi)
 _HALF_DEG = np.float32(np.pi / 360.0)
+_BLOCK = 2048  # frames per block in bone_channels
 # Below this the middle Euler angle is at +-90 degrees for float32 data (gimbal lock).
 _GIMBAL = np.float32(1e-6)
 
@@ -71,23 +72,31 @@ def bone_channels(ch: Channels, rotation, scale: float, rest_q, modes):
         groups.setdefault((skel.rot_orders[j], modes[j]), []).append(j)
     for (order, mode), js in groups.items():
         G = len(js)
+        euler = mode != "QUATERNION"
+        out4 = np.empty((4 if not euler else 3, G, F), np.float32)      # rows: w x y z, or a b c
         if order:
-            idx = np.array([cols[j][1] for j in js])                                # (G, 3)
-            half = [rows[idx[:, n]] * _HALF_DEG for n in range(3)]                  # (G, F) each
-            w, qx, qy, qz = quat.euler_product([np.cos(h) for h in half], [np.sin(h) for h in half], order)
-            n = N[js].astype(np.float32)[..., None]                                 # (G, 3, 3, 1)
-            x = n[:, 0, 0] * qx + n[:, 0, 1] * qy + n[:, 0, 2] * qz
-            y = n[:, 1, 0] * qx + n[:, 1, 1] * qy + n[:, 1, 2] * qz
-            z = n[:, 2, 0] * qx + n[:, 2, 1] * qy + n[:, 2, 2] * qz
+            idx = np.array([cols[j][1] for j in js])                    # (G, 3)
+            n = N[js].astype(np.float32)[..., None]                     # (G, 3, 3, 1)
+            # In blocks of frames, so the temporaries stay in the CPU's cache.
+            for f0 in range(0, F, _BLOCK):
+                half = [rows[idx[:, c], f0:f0 + _BLOCK] * _HALF_DEG for c in range(3)]   # (G, B)
+                w, qx, qy, qz = quat.euler_product([np.cos(h) for h in half], [np.sin(h) for h in half], order)
+                x = n[:, 0, 0] * qx + n[:, 0, 1] * qy + n[:, 0, 2] * qz
+                y = n[:, 1, 0] * qx + n[:, 1, 1] * qy + n[:, 1, 2] * qz
+                z = n[:, 2, 0] * qx + n[:, 2, 1] * qy + n[:, 2, 2] * qz
+                if euler:
+                    out4[:, :, f0:f0 + _BLOCK] = _euler_angles(w, x, y, z, mode[::-1])
+                else:
+                    out4[0, :, f0:f0 + _BLOCK], out4[1, :, f0:f0 + _BLOCK] = w, x
+                    out4[2, :, f0:f0 + _BLOCK], out4[3, :, f0:f0 + _BLOCK] = y, z
         else:
-            w = np.ones((G, F), np.float32)
-            x = y = z = np.zeros((G, F), np.float32)
-        if mode == "QUATERNION":
-            q = np.empty((4, G, F), np.float32)
-            q[0], q[1], q[2], q[3] = w, x, y, z
-            out = _continuous_quat(q.T)                                             # (F, G, 4) view
+            out4[:] = 0.0
+            if not euler:
+                out4[0] = 1.0
+        if euler:
+            out = _place_euler(out4[0].T, out4[1].T, out4[2].T, mode)          # (F, G, 3)
         else:
-            out = euler_from_quat(w.T, x.T, y.T, z.T, mode)                         # (F, G, 3)
+            out = _continuous_quat(out4.T)                                      # (F, G, 4) view
         for g, j in enumerate(js):
             rotations[j] = out[:, g]
     return locations, [(j, rotations[j]) for j in range(J)]
@@ -110,7 +119,11 @@ def euler_from_quat(w, x, y, z, mode: str) -> np.ndarray:
     compat)``), and angles are unwrapped by whole turns.  Same formulas as
     :func:`painanim.quat.to_euler`, in the dtype given.
     """
-    order = mode[::-1]
+    return _place_euler(*_euler_angles(w, x, y, z, mode[::-1]), mode)
+
+
+def _euler_angles(w, x, y, z, order):
+    """The core's Euler angles ``(a, b, c)`` in ``order`` of quaternions (elementwise)."""
     i, j, k = ("XYZ".index(c) for c in order)
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
@@ -134,6 +147,12 @@ def euler_from_quat(w, x, y, z, mode: str) -> np.ndarray:
         a = np.where(gimbal, np.arctan2(sign * m_kj, m_jj), a)
     sa, ca = np.sin(a), np.cos(a)
     c = np.arctan2(sign * ca * m(j, i) + sa * m(k, i), ca * m_jj + sign * sa * m_kj)
+    return a, b, c
+
+
+def _place_euler(a, b, c, mode):
+    """Continuous angles ``(F, G)`` in Blender's X, Y, Z component order ``(F, G, 3)``."""
+    i, j, k = ("XYZ".index(ch) for ch in mode[::-1])
     # Laid out so each (frame-long) output column is contiguous when frames are the
     # inputs' fastest axis, as bone_channels passes them.
     out = np.empty((3,) + a.shape[::-1], dtype=a.dtype).T
