@@ -12,7 +12,7 @@ VERSION := $(shell sed -n 's/^version *= *"\(.*\)"/\1/p' blender_manifest.toml)
 # bpy 4.5 can hang at exit if a class stays registered: never let a run hang CI.
 TIMEOUT := timeout -k 30 1500
 
-.PHONY: venv test demo bench package test-blender clean
+.PHONY: venv test demo bench bench-blender package test-blender clean
 
 venv: $(STAMP)
 
@@ -40,6 +40,9 @@ package: $(STAMP)
 # Acceptance tests in real Blender 5.2 LTS (Debian sid root built once in .cache/).
 test-blender: package
 	PAINANIM_ZIP=dist/painanim-$(VERSION).zip bash tools/real_blender/run.sh
+
+bench-blender: package
+	PAINANIM_RB_STEPS=bench PAINANIM_ZIP=dist/painanim-$(VERSION).zip bash tools/real_blender/run.sh
 
 clean:
 	rm -rf dist out .pytest_cache

@@ -60,6 +60,7 @@ def bench_import(tmp: Path) -> bool:
 
     scene = blender_env.sub("operators.scene")
     path = long_bvh(tmp, 10_000)
+    print(f"Blender {bpy.app.version_string} (bpy module), numpy {np.__version__}")
 
     def ours():
         bpy.ops.wm.read_homefile(use_empty=True)
