@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..painanim import quat
+from ..painanim import pose, quat
 from ..painanim.motion import Motion, Skeleton, reorder_joints
 
 OWNER_KEY = "painanim_owner"   # custom property marking data PainAnim made
@@ -372,57 +372,19 @@ def pose_curves(names, locations, rotations, modes):
 
 def _continuous(q: np.ndarray) -> np.ndarray:
     """Flip quaternion signs along frames so consecutive keys are on the same hemisphere."""
-    q = q.copy()
-    d = np.sum(q[1:] * q[:-1], axis=-1)
-    flips = np.cumsum(d < 0.0, axis=0) % 2 == 1
-    q[1:][flips] *= -1.0
-    return q
+    return pose.continuous_quat(np.array(q, dtype=float))
 
 
 def euler_xyz(q: np.ndarray, mode: str) -> np.ndarray:
     """Blender ``rotation_euler`` values ``(F, ..., 3)`` for rotation mode ``mode``, continuous.
 
-    Blender's mode "ABC" applies A first, i.e. ``R = R_C R_B R_A``; the core's order
-    string is the reverse.  Angles are unwrapped along frames, and where the other
-    Euler solution is closer to the previous frame it is taken (as Blender's
-    ``to_euler(mode, compat)`` does), so keys interpolate without flips.
+    Blender's mode "ABC" applies A first, i.e. ``R = R_C R_B R_A``.  Of the two Euler
+    solutions each frame takes the one nearer the previous frame (as Blender's
+    ``to_euler(mode, compat)`` does) and angles are unwrapped, so keys interpolate
+    without flips (:func:`painanim.pose.euler_from_quat`, in float64).
     """
-    order = mode[::-1]
-    ang = quat.to_euler(q, order)                      # in `order` axis order
-    alt = np.stack((ang[..., 0] + np.pi, np.pi - ang[..., 1], ang[..., 2] + np.pi), axis=-1)
-    ang = _compat_sequence(ang, alt)
-    out = np.empty_like(ang)
-    for i, axis in enumerate(order):
-        out[..., "XYZ".index(axis)] = ang[..., i]
-    return out
-
-
-def _wrapped(d: np.ndarray) -> np.ndarray:
-    """Angle differences wrapped into [-pi, pi)."""
-    return (d + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def _compat_sequence(ang: np.ndarray, alt: np.ndarray) -> np.ndarray:
-    """Choose per frame between the two Euler solutions, then unwrap, for continuity.
-
-    Vectorised: staying with the same solution or switching to the other is decided
-    per frame by which is nearer (angles compared modulo 2 pi); the running parity of
-    switches says which solution each frame uses.  Frame 0 takes the solution nearer
-    to zero, as Blender's compat conversion starting from (0, 0, 0) does.
-    """
-    if len(ang) == 0:
-        return ang
-    steps = _wrapped(ang[1:] - ang[:-1])
-    if len(steps) == 0 or (np.abs(steps).max() < 1.0 and np.abs(ang[0]).sum() <= np.abs(_wrapped(alt[0])).sum()):
-        # No frame comes near a flip (the usual case): unwrapping is all it takes.
-        return ang[0] + np.concatenate((np.zeros_like(ang[:1]), np.cumsum(steps, axis=0)))
-    stay = np.abs(steps).sum(axis=-1)
-    switch = np.abs(_wrapped(alt[1:] - ang[:-1])).sum(axis=-1)
-    first = np.abs(_wrapped(alt[0])).sum(axis=-1) < np.abs(_wrapped(ang[0])).sum(axis=-1)
-    use_alt = np.concatenate((first[None], switch < stay), axis=0)
-    use_alt = np.cumsum(use_alt, axis=0) % 2 == 1
-    chosen = np.where(use_alt[..., None], alt, ang)
-    return np.unwrap(chosen, axis=0)
+    q = np.asarray(q, dtype=float)
+    return pose.euler_from_quat(q[..., 0], q[..., 1], q[..., 2], q[..., 3], mode)
 
 
 def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start: int = 1,

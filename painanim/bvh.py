@@ -25,6 +25,7 @@ from __future__ import annotations
 import decimal
 import os
 import re
+import sys
 import warnings
 from dataclasses import dataclass, field
 
@@ -53,6 +54,14 @@ class BvhError(ValueError):
 
 class BvhWarning(UserWarning):
     pass
+
+
+def _warn_at_caller(msg):
+    """Warn pointing at the first frame outside this module (the script that read)."""
+    frame, level = sys._getframe(0), 1
+    while frame is not None and frame.f_globals.get("__name__") == __name__:
+        frame, level = frame.f_back, level + 1
+    warnings.warn(msg, BvhWarning, stacklevel=level)
 
 
 class _Lines:
@@ -152,7 +161,7 @@ def parse_channels(data, *, path="<bvh>", report=None) -> "Channels":
         if report is not None:
             report({"WARNING"}, msg)
         else:
-            warnings.warn(msg, BvhWarning, stacklevel=3)
+            _warn_at_caller(msg)
 
     tokens, lineno = lines.next("HIERARCHY")
     if tokens[0].upper() != "HIERARCHY":

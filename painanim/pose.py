@@ -26,12 +26,8 @@ import numpy as np
 from . import quat
 from .bvh import Channels
 
-_TWO_PI = np.float32(2.0 * np.pi)
-_PI = np.float32(np.pi)
 _HALF_DEG = np.float32(np.pi / 360.0)
 _BLOCK = 2048  # frames per block in bone_channels
-# Below this the middle Euler angle is at +-90 degrees for float32 data (gimbal lock).
-_GIMBAL = np.float32(1e-6)
 
 
 def bone_channels(ch: Channels, rotation, scale: float, rest_q, modes):
@@ -85,7 +81,7 @@ def bone_channels(ch: Channels, rotation, scale: float, rest_q, modes):
                 y = n[:, 1, 0] * qx + n[:, 1, 1] * qy + n[:, 1, 2] * qz
                 z = n[:, 2, 0] * qx + n[:, 2, 1] * qy + n[:, 2, 2] * qz
                 if euler:
-                    out4[:, :, f0:f0 + _BLOCK] = _euler_angles(w, x, y, z, mode[::-1])
+                    out4[:, :, f0:f0 + _BLOCK] = quat.euler_components(w, x, y, z, mode[::-1])
                 else:
                     out4[0, :, f0:f0 + _BLOCK], out4[1, :, f0:f0 + _BLOCK] = w, x
                     out4[2, :, f0:f0 + _BLOCK], out4[3, :, f0:f0 + _BLOCK] = y, z
@@ -96,15 +92,17 @@ def bone_channels(ch: Channels, rotation, scale: float, rest_q, modes):
         if euler:
             out = _place_euler(out4[0].T, out4[1].T, out4[2].T, mode)          # (F, G, 3)
         else:
-            out = _continuous_quat(out4.T)                                      # (F, G, 4) view
+            out = continuous_quat(out4.T)                                      # (F, G, 4) view
         for g, j in enumerate(js):
             rotations[j] = out[:, g]
     return locations, [(j, rotations[j]) for j in range(J)]
 
 
-def _continuous_quat(q: np.ndarray) -> np.ndarray:
-    """Flip signs along frames so consecutive quaternions are on the same hemisphere."""
-    d = np.einsum("fgk,fgk->fg", q[1:], q[:-1])
+def continuous_quat(q: np.ndarray) -> np.ndarray:
+    """Flip signs along frames (axis 0) so consecutive quaternions ``(F, ..., 4)`` are on
+    the same hemisphere, so interpolating between keys never takes the long way round.
+    Modifies ``q`` in place and returns it."""
+    d = np.sum(q[1:] * q[:-1], axis=-1)
     flips = np.cumsum(d < 0.0, axis=0) % 2 == 1
     q[1:][flips] *= -1.0
     return q
@@ -113,41 +111,18 @@ def _continuous_quat(q: np.ndarray) -> np.ndarray:
 def euler_from_quat(w, x, y, z, mode: str) -> np.ndarray:
     """Blender ``rotation_euler`` values ``(F, G, 3)`` (X, Y, Z) for rotation mode ``mode``.
 
-    ``w, x, y, z (F, G)`` unit quaternions, frames along axis 0.  Blender's mode "ABC"
+    ``w, x, y, z (F, ...)`` unit quaternions, frames along axis 0, any float dtype
+    (float32 for the importer, float64 for the general route in operators.scene).  Blender's mode "ABC"
     means ``R = R_C R_B R_A``.  Continuous along frames: of the two Euler solutions each
     frame takes the one nearer the previous frame (as Blender's ``to_euler(mode,
     compat)``), and angles are unwrapped by whole turns.  Same formulas as
     :func:`painanim.quat.to_euler`, in the dtype given.
     """
-    return _place_euler(*_euler_angles(w, x, y, z, mode[::-1]), mode)
-
-
-def _euler_angles(w, x, y, z, order):
-    """The core's Euler angles ``(a, b, c)`` in ``order`` of quaternions (elementwise)."""
-    i, j, k = ("XYZ".index(c) for c in order)
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz = x * y, x * z, y * z
-    wx, wy, wz = w * x, w * y, w * z
-
-    def m(r, c):
-        if r == c:
-            return 1.0 - 2.0 * ((yy + zz, xx + zz, xx + yy)[r])
-        s = {(0, 1): (xy, -wz), (1, 0): (xy, wz), (0, 2): (xz, wy), (2, 0): (xz, -wy),
-             (1, 2): (yz, -wx), (2, 1): (yz, wx)}[(r, c)]
-        return 2.0 * (s[0] + s[1])
-
-    sign = 1.0 if (j - i) % 3 == 1 else -1.0
-    m_ii, m_ij, m_ik = m(i, i), m(i, j), m(i, k)
-    m_jk, m_kk, m_kj, m_jj = m(j, k), m(k, k), m(k, j), m(j, j)
-    cb = np.hypot(m_ii, m_ij)
-    b = np.arctan2(np.clip(sign * m_ik, -1.0, 1.0), cb)
-    a = np.arctan2(-sign * m_jk, m_kk)
-    gimbal = cb < _GIMBAL
-    if gimbal.any():
-        a = np.where(gimbal, np.arctan2(sign * m_kj, m_jj), a)
-    sa, ca = np.sin(a), np.cos(a)
-    c = np.arctan2(sign * ca * m(j, i) + sa * m(k, i), ca * m_jj + sign * sa * m_kj)
-    return a, b, c
+    shape = np.shape(w)
+    if len(shape) != 2:
+        w, x, y, z = (np.reshape(c, (shape[0] if shape else 1, -1)) for c in (w, x, y, z))
+        return _place_euler(*quat.euler_components(w, x, y, z, mode[::-1]), mode).reshape(shape + (3,))
+    return _place_euler(*quat.euler_components(w, x, y, z, mode[::-1]), mode)
 
 
 def _place_euler(a, b, c, mode):
@@ -172,7 +147,8 @@ def _continuous(a, b, c):
     comps = [a, b, c]
     if len(a) < 2:
         return comps
-    bad = (_wrapped_abs(a[0] + _PI) + _wrapped_abs(_PI - b[0]) + _wrapped_abs(c[0] + _PI)
+    pi = _pi(a)
+    bad = (_wrapped_abs(a[0] + pi) + _wrapped_abs(pi - b[0]) + _wrapped_abs(c[0] + pi)
            < np.abs(a[0]) + np.abs(b[0]) + np.abs(c[0]))
     turns_of = []
     for x in comps:
@@ -181,29 +157,34 @@ def _continuous(a, b, c):
             turns_of.append(None)
             continue
         turns = _turns(d)
-        bad |= np.abs(d - _TWO_PI * turns).max(axis=0) >= 1.0
+        bad |= np.abs(d - (2 * pi) * turns).max(axis=0) >= 1.0
         turns_of.append(turns)
     for x, turns in zip(comps, turns_of):
         if turns is not None:
             cols = turns.any(axis=0) & ~bad
             if cols.any():
-                x[1:, cols] -= _TWO_PI * np.cumsum(turns[:, cols], axis=0)
+                x[1:, cols] -= (2 * pi) * np.cumsum(turns[:, cols], axis=0)
     if bad.any():
         g = np.nonzero(bad)[0]
         ang = _compat_sequence(np.stack((a[:, g], b[:, g], c[:, g]), axis=-1),
-                               np.stack((a[:, g] + _PI, _PI - b[:, g], c[:, g] + _PI), axis=-1))
+                               np.stack((a[:, g] + pi, pi - b[:, g], c[:, g] + pi), axis=-1))
         for n, x in enumerate(comps):
             x[:, g] = ang[..., n]
     return comps
 
 
+def _pi(x):
+    """pi in the dtype of ``x`` (a float32 pi would bend float64 angles by 1e-7)."""
+    return np.asarray(x).dtype.type(np.pi)
+
+
 def _wrapped_abs(d):
-    return np.abs(d - _TWO_PI * _turns(d))
+    return np.abs(d - 2 * _pi(d) * _turns(d))
 
 
 def _turns(d):
     """Whole turns in angle differences ``d``: ``d - 2 pi turns`` lies in [-pi, pi]."""
-    return np.rint(d / _TWO_PI)
+    return np.rint(d / (2 * _pi(d)))
 
 
 def _unwrap(ang):
@@ -212,12 +193,12 @@ def _unwrap(ang):
         return ang
     k = np.cumsum(_turns(ang[1:] - ang[:-1]), axis=0)
     out = ang.copy()
-    out[1:] -= _TWO_PI * k
+    out[1:] -= 2 * _pi(ang) * k
     return out
 
 
 def _wrapped_abs_sum(d):
-    return np.abs(d - _TWO_PI * _turns(d)).sum(axis=-1)
+    return _wrapped_abs(d).sum(axis=-1)
 
 
 def _compat_sequence(ang, alt):
@@ -231,8 +212,8 @@ def _compat_sequence(ang, alt):
     if len(ang) == 0:
         return ang
     steps = ang[1:] - ang[:-1]
-    wrapped = steps - _TWO_PI * _turns(steps)
-    first = _wrapped_abs_sum(alt[0]) < np.abs(ang[0] - _TWO_PI * _turns(ang[0])).sum(axis=-1)
+    wrapped = steps - 2 * _pi(ang) * _turns(steps)
+    first = _wrapped_abs_sum(alt[0]) < _wrapped_abs_sum(ang[0])
     if len(steps) == 0 or (np.abs(wrapped).max() < 1.0 and not first.any()):
         # No frame comes near a flip (the usual case): unwrapping is all it takes.
         return _unwrap(ang)

@@ -200,22 +200,43 @@ def to_euler(q: np.ndarray, order: str = "XYZ") -> np.ndarray:
     if sorted(order) != ["X", "Y", "Z"]:
         # "XYX" and the like would come back as silently wrong angles.
         raise ValueError(f"order must be a permutation of XYZ, got {order!r}")
+    q = np.asarray(q, dtype=float)
+    return np.stack(euler_components(q[..., 0], q[..., 1], q[..., 2], q[..., 3], order), axis=-1)
+
+
+def euler_components(w, x, y, z, order: str):
+    """Euler angles ``(a, b, c)`` in ``order`` (a permutation of XYZ) of unit quaternions
+    given as component arrays, elementwise, in their dtype (float32 stays float32)."""
     i, j, k = (_AXIS[c] for c in order)
-    m = to_matrix(q)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    diag = (yy + zz, xx + zz, xx + yy)
+    off = {(0, 1): (xy, -1, wz), (1, 0): (xy, 1, wz), (0, 2): (xz, 1, wy), (2, 0): (xz, -1, wy),
+           (1, 2): (yz, -1, wx), (2, 1): (yz, 1, wx)}
+
+    def m(r, c):  # entry (r, c) of the rotation matrix (see to_matrix)
+        if r == c:
+            return 1.0 - 2.0 * diag[r]
+        p, sgn, t = off[(r, c)]
+        return 2.0 * (p + t) if sgn > 0 else 2.0 * (p - t)
+
     # For R = Ri(a) Rj(b) Rk(c) with (i, j, k) a permutation: parity decides signs.
     sign = 1.0 if (j - i) % 3 == 1 else -1.0
-    sb = np.clip(sign * m[..., i, k], -1.0, 1.0)
-    cb = np.hypot(m[..., i, i], m[..., i, j])
-    b = np.arctan2(sb, cb)
-    a = np.arctan2(-sign * m[..., j, k], m[..., k, k])
-    # At gimbal lock (cb is rounding noise, < 1e-15) only a +/- c is defined; put it all in a.
-    a = np.where(cb < 1e-14, np.arctan2(sign * m[..., k, j], m[..., j, j]), a)
+    m_jj, m_kj = m(j, j), m(k, j)
+    cb = np.hypot(m(i, i), m(i, j))
+    b = np.arctan2(np.clip(sign * m(i, k), -1.0, 1.0), cb)
+    a = np.arctan2(-sign * m(j, k), m(k, k))
+    # At gimbal lock (cb is rounding noise) only a +/- c is defined; put it all in a.
+    gimbal = cb < (1e-6 if np.asarray(cb).dtype == np.float32 else 1e-14)
+    if np.any(gimbal):
+        a = np.where(gimbal, np.arctan2(sign * m_kj, m_jj), a)
     # c from a and entries of size ~1, not from entries of size cb: near gimbal lock a
     # is inaccurate (~1e-16 / cb) and this c cancels that error, where c taken from
     # m[i, j], m[i, i] left the rotation wrong by up to ~2e-7.
     sa, ca = np.sin(a), np.cos(a)
-    c = np.arctan2(sign * ca * m[..., j, i] + sa * m[..., k, i], ca * m[..., j, j] + sign * sa * m[..., k, j])
-    return np.stack((a, b, c), axis=-1)
+    c = np.arctan2(sign * ca * m(j, i) + sa * m(k, i), ca * m_jj + sign * sa * m_kj)
+    return a, b, c
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
