@@ -130,3 +130,46 @@ def test_import_writes_what_the_motion_route_writes(bl, path, rotation_mode):
             assert np.abs(a - b).max() < 5e-3, (pb.name, np.abs(a - b).max())
         err = _angle_between(qa, qb).max()
         assert err < 2e-5, (pb.name, err)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_an_odd_skeleton_matches_blenders_importer(bl, tmp_path, seed):
+    """A generated skeleton not in ../shared (every rotation order, position channels
+    on a child in Z X Y order, a joint without channels, zero-length bones, a root
+    spinning three turns): Blender's importer, the core and our operator (both rotation
+    modes) put every joint in the same place on every 10th frame."""
+    from bvh_fixtures import odd_skeleton
+
+    bpy = bl.bpy
+    path = tmp_path / f"odd_{seed}.bvh"
+    path.write_text(odd_skeleton(seed=seed))
+    motion, pos = _core_positions(path)
+    frames = np.arange(0, motion.num_frames, 10)
+    height = motion.figure_height()
+    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
+    ref = bpy.context.view_layer.objects.active
+    err = np.abs(_heads_by_name(bl, ref, motion.skeleton.names, frames + 1) - pos[frames]).max()
+    assert err <= TOL * height, f"Blender's importer vs the core: {err:.3g}"
+    for mode in ("NATIVE", "QUATERNION"):
+        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+                                           rotation_mode=mode) == {"FINISHED"}
+        ob = bpy.context.view_layer.objects.active
+        err = np.abs(_heads_by_name(bl, ob, motion.skeleton.names, frames + 1) - pos[frames]).max()
+        assert err <= TOL * height, f"our operator ({mode}) vs the core: {err:.3g}"
+
+
+def test_a_joint_with_two_rotation_channels_imports(bl, tmp_path):
+    """Blender's importer cannot read a joint with two rotation channels; ours reads the
+    missing axis as 0 and still matches the core."""
+    from bvh_fixtures import odd_skeleton
+
+    bpy = bl.bpy
+    path = tmp_path / "two_axes.bvh"
+    path.write_text(odd_skeleton(seed=2, with_two_axis_joint=True))
+    motion, pos = _core_positions(path)
+    assert motion.skeleton.rot_orders[motion.skeleton.names.index("Hinge")] == "ZXY"
+    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0) == {"FINISHED"}
+    ob = bpy.context.view_layer.objects.active
+    frames = np.arange(0, motion.num_frames, 10)
+    err = np.abs(_heads_by_name(bl, ob, motion.skeleton.names, frames + 1) - pos[frames]).max()
+    assert err <= TOL * motion.figure_height()
