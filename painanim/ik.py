@@ -140,6 +140,9 @@ class IKSolution:
 
 
 POLE_CONDITION = (np.sin(np.radians(10.0)), np.sin(np.radians(30.0)))
+# The carried swivel's transport (source axis -> arc direction -> goal axis) counts as
+# well defined where TRANSPORT_CONDITION * cos(half the larger turn) passes POLE_CONDITION.
+TRANSPORT_CONDITION = 0.7
 
 
 def _stable_swivel(u: np.ndarray, v: np.ndarray, kappa: np.ndarray, strength=1.0) -> np.ndarray:
@@ -832,8 +835,13 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", bump=None, 
             e_goal = _unit(want - a)
             v = _unit(_min_rotate(n, e_goal, _min_rotate(e_src, n, v_src)))
             # A nearly straight source arm turns its swivel fast for little elbow
-            # motion; on the bent result arm that would swing the elbow around.
-            v = _stable_swivel(e_goal, v, _norm(v_act), np.clip(4.0 * w[idx], 0.0, 1.0))
+            # motion; on the bent result arm that would swing the elbow around.  So
+            # does a transport through nearly opposite axes (the smallest rotation
+            # between them turns fast): its condition is the cosine of half the angle,
+            # scaled so the damping starts past a 90-degree turn and is full from 150.
+            half_cos = np.sqrt(0.5 * (1.0 + np.minimum(np.sum(e_src * n, -1), np.sum(n * e_goal, -1))))
+            cond = np.minimum(_norm(v_act), TRANSPORT_CONDITION * half_cos)
+            v = _stable_swivel(e_goal, v, cond, np.clip(4.0 * w[idx], 0.0, 1.0))
             pole = a + v * _norm(b - a)[:, None]
         # At weight 0 the soft zone must not pull a straight source arm in; by weight
         # 0.25 it is the full zone.

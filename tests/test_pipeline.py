@@ -512,6 +512,17 @@ def test_impact_bone_as_role_or_name(clips, runs):
         _run(clips, impact_bone="tail")
 
 
+def _held_elbow_step_ratio(run, elbow, window=6):
+    """Largest step of ``elbow`` during the hold over the largest step of any joint of
+    the motion the hand was put on, within ``window`` frames of it."""
+    pos = run.result.motion.world_positions()[:, run.result.motion.skeleton.index(elbow)]
+    body = np.linalg.norm(np.diff(run.result.base_motion.world_positions(), axis=0), axis=-1).max(axis=1)
+    _, h0, h1 = run.stage("hand_hold")
+    steps = np.linalg.norm(np.diff(pos[h0:h1 + 1], axis=0), axis=-1)
+    near = np.array([body[max(0, i - window):i + window + 1].max() for i in range(h0, h1)])
+    return float((steps / near).max())
+
+
 def test_left_and_auto_hand(clips, runs):
     right = runs["cmu", "file"].result
     left = _run(clips, hand="left")
@@ -524,6 +535,11 @@ def test_left_and_auto_hand(clips, runs):
     _, h0, h1 = left.stage("hand_hold")
     held = np.arange(h0, h1 + 1)
     assert err[held[reachable[held]]].max() < 1.0 * left.cm
+    # The held arm's elbow moves with the body: no frame-to-frame swing round the
+    # shoulder (the carried swivel's transport through nearly opposite axes turned it
+    # 20-30 degrees a frame on the left arm, a 2x step).
+    for run, elbow in ((left, "LeftElbow"), (runs["cmu", "file"], "RightElbow")):
+        assert _held_elbow_step_ratio(run, elbow) <= 1.5, elbow
     auto = _run(clips, hand="auto")
     side = auto.result.report["hand"]
     assert side in ("left", "right")
