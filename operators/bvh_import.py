@@ -30,6 +30,18 @@ def read_blender_motion(filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y
     return space.to_blender(ch.to_motion(), factor, axis_forward, axis_up), factor, unit
 
 
+def _fit_bone_names(ch, name, report):
+    """Joint names too long for Blender bones (63 bytes) are clipped and kept unique, as
+    Blender's importer ends up with; says which."""
+    fitted = scene.blender_names(ch.skeleton.names)
+    changed = [(a, b) for a, b in zip(ch.skeleton.names, fitted) if a != b]
+    if changed:
+        ch.skeleton.names = fitted
+        report({"WARNING"}, f"{name}: {len(changed)} joint names are longer than Blender's {scene.MAX_NAME_BYTES}-byte "
+                            f"limit and were shortened: " + ", ".join(b for _, b in changed[:6])
+                            + (" ..." if len(changed) > 6 else ""))
+
+
 def _scale_of(ch, scale):
     if scale == "AUTO":
         return space.guess_scale(ch.rest_motion())
@@ -52,9 +64,11 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     malformed file, before anything in the scene changes.
     """
     ch = bvh.read_channels(filepath, report=report)
+    name = bpy.path.display_name_from_filepath(os.fspath(filepath))
+    if target is None:
+        _fit_bone_names(ch, name, report)
     factor, unit = _scale_of(ch, scale)
     sc = context.scene
-    name = bpy.path.display_name_from_filepath(os.fspath(filepath))
     motion = None
     if target is not None or fps_mode == "RESAMPLE":
         motion = space.to_blender(ch.to_motion(), factor, axis_forward, axis_up)

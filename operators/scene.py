@@ -52,6 +52,30 @@ class Rig:
         return self.skeleton.names
 
 
+MAX_NAME_BYTES = 63  # Blender's limit on ID and bone names (UTF-8 bytes)
+
+
+def _clip_utf8(text: str, limit: int) -> str:
+    data = text.encode("utf-8")
+    return text if len(data) <= limit else data[:limit].decode("utf-8", "ignore")
+
+
+def blender_names(names) -> list:
+    """``names`` as Blender can hold them as bones: clipped to 63 UTF-8 bytes, and made
+    unique the way Blender does (a clipped base with ".001", ".002", ...)."""
+    out, used = [], set()
+    for name in names:
+        new = _clip_utf8(name, MAX_NAME_BYTES)
+        k = 0
+        while new in used:
+            k += 1
+            suffix = ".%03d" % k
+            new = _clip_utf8(name, MAX_NAME_BYTES - len(suffix)) + suffix
+        used.add(new)
+        out.append(new)
+    return out
+
+
 def rig_from_armature(ob) -> Rig:
     """Read an armature object's rest pose into a :class:`Rig` (nothing is changed)."""
     bones = ob.data.bones

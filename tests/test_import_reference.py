@@ -173,3 +173,36 @@ def test_a_joint_with_two_rotation_channels_imports(bl, tmp_path):
     frames = np.arange(0, motion.num_frames, 10)
     err = np.abs(_heads_by_name(bl, ob, motion.skeleton.names, frames + 1) - pos[frames]).max()
     assert err <= TOL * motion.figure_height()
+
+
+def test_joint_names_too_long_for_blender_are_clipped_like_blenders_importer(bl, tmp_path):
+    """Bone names hold 63 bytes: two joints whose names only differ past that import
+    under the names Blender's importer gives them, with a warning, in the same places on
+    every 10th frame.  A multi-byte name is clipped between characters (Blender 4.5's
+    own importer clips inside one and fails on it)."""
+    from clips import SAMPLES
+
+    bpy = bl.bpy
+    scene_mod = bl.sub("operators.scene")
+    walk = (SAMPLES / "walk_cmu_131_01.bvh").read_text()
+    long_ascii = (walk.replace("JOINT LeftKnee", "JOINT " + "N" * 70 + "_left")
+                      .replace("JOINT RightKnee", "JOINT " + "N" * 70 + "_right"))
+    for text, blender_too in ((long_ascii, True), (walk.replace("JOINT Head", "JOINT " + "\u00e9" * 40), False)):
+        path = tmp_path / "long_names.bvh"
+        path.write_text(text, encoding="utf-8")
+        motion, pos = _core_positions(path)
+        frames = np.arange(0, motion.num_frames, 10)
+        names = scene_mod.blender_names(motion.skeleton.names)
+        assert all(len(n.encode("utf-8")) <= 63 for n in names)
+        assert sum(a != b for a, b in zip(names, motion.skeleton.names)) == (2 if blender_too else 1)
+        bpy.ops.wm.read_homefile(use_empty=True)
+        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0) == {"FINISHED"}
+        armatures = [bpy.context.view_layer.objects.active]
+        assert sorted(b.name for b in armatures[0].data.bones) == sorted(names)
+        if blender_too:
+            bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
+            armatures.append(bpy.context.view_layer.objects.active)
+            assert sorted(b.name for b in armatures[1].data.bones) == sorted(names)
+        for arm in armatures:
+            err = np.abs(_heads_by_name(bl, arm, names, frames + 1) - pos[frames]).max()
+            assert err <= TOL * motion.figure_height()
