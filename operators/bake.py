@@ -66,12 +66,15 @@ def layers_for(result, output: str = "NLA") -> list:
 
 
 def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings = None, *,
-              output: str = "NLA", frame_start: int = 1, reaction_frame0=None, report=print):
+              output: str = "NLA", frame_start: int = 1, reaction_frame0=None, fit_scene_range: bool = True,
+              report=print):
     """Bake the timeline on armature ``ob``; returns the PainResult.
 
     ``settings`` is a PainSettings in the armature's space (metres, Z up); its
-    frame ranges index the reaction action from its first frame.  Raises
-    :class:`BakeError` (nothing changed) when it cannot run.
+    frame ranges index the reaction action from its first frame.  ``fit_scene_range``
+    sets the scene's start and end frames to the baked result's (otherwise the end
+    only grows to cover it).  Raises :class:`BakeError` (nothing changed) when it
+    cannot run.
     """
     if ob is None or ob.type != "ARMATURE":
         raise BakeError("the active object must be an armature")
@@ -95,7 +98,9 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     _store(ob, result, frame_start)
     sc = context.scene
     last = frame_start + result.motion.num_frames - 1
-    if sc.frame_end < last:
+    if fit_scene_range:
+        sc.frame_start, sc.frame_end = frame_start, last
+    elif sc.frame_end < last:
         sc.frame_end = last
     rep = result.report
     report({"INFO"}, f"Baked {len(result.stages)} stages, {result.motion.num_frames:,} frames on {ob.name} "

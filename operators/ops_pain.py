@@ -65,7 +65,7 @@ class PAINANIM_OT_bake_pain(bpy.types.Operator):
             settings = props.to_pain_settings(p, scene.scene_fps(context.scene))
             wm.progress_update(1)
             bake.bake_pain(context, ob, p.walk_action, p.reaction_action, settings, output=p.output_mode,
-                           frame_start=p.frame_start, report=self.report)
+                           frame_start=p.frame_start, fit_scene_range=p.fit_scene_range, report=self.report)
             wm.progress_update(3)
         except (bake.BakeError, ValueError) as exc:
             return _fail(self, exc)

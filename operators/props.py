@@ -190,6 +190,9 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
     # -- output -----------------------------------------------------------------------------
     output_mode: EnumProperty(name="Output", items=OUTPUT_ITEMS, default="NLA",
                               description="Bake one NLA track per stage, or a single action")
+    fit_scene_range: BoolProperty(name="Fit Scene Range", default=True,
+                                  description="After a bake, set the scene's start and end frames to the baked "
+                                              "result's (off: the end frame only grows to cover it)")
 
     # -- results of the last bake (read-only for the user) ----------------------------------------
     stages: CollectionProperty(type=PAINANIM_PG_stage, name="Stages",

@@ -171,6 +171,7 @@ class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
 
     def draw_settings(self, layout, ob, p):
         layout.prop(p, "output_mode")
+        layout.prop(p, "fit_scene_range")
         layout.operator("painanim.bake_pain", text="Bake Pain", icon="RENDER_ANIMATION")
         if len(p.stages):
             box = layout.box()

@@ -193,6 +193,28 @@ def test_flatten_bakes_one_action(bl):
     assert [t.name for t in ours] == ["PainAnim: pain"]
 
 
+def test_bake_fits_the_scene_range_to_the_result_unless_told_not_to(bl):
+    """Play shows the reaction from its first to its last frame: the default fits the
+    scene's range to the bake; off, the range is the user's and only grows to cover it."""
+    ob = _load(bl)
+    bpy = bl.bpy
+    sc = bpy.context.scene
+    p = ob.painanim
+    p.frame_start = 7
+    sc.frame_start, sc.frame_end = 3, 5000
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    last = max(st.frame_end for st in p.stages)
+    assert min(st.frame_start for st in p.stages) == 7
+    assert (sc.frame_start, sc.frame_end) == (7, last)
+    p.fit_scene_range = False
+    sc.frame_start, sc.frame_end = 3, 5000
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    assert (sc.frame_start, sc.frame_end) == (3, 5000)
+    sc.frame_end = 20
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    assert (sc.frame_start, sc.frame_end) == (3, last)
+
+
 def test_bake_without_clips_is_unavailable_and_says_why(bl):
     bpy = bl.bpy
     bpy.ops.painanim.import_bvh(filepath=str(SAMPLES / "walk_cmu_131_01.bvh"))
