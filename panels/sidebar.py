@@ -77,15 +77,8 @@ class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
     def draw_settings(self, layout, ob, p):
         layout.prop(p, "walk_action")
         layout.prop(p, "reaction_action")
-        col = layout.column(heading="Frames")
-        for flag, first, last, text in (("use_walk_range", "walk_start", "walk_end", "Walk"),
-                                        ("use_reaction_range", "reaction_start", "reaction_end", "Reaction")):
-            row = col.row(align=True)
-            row.prop(p, flag, text=text)
-            sub = row.row(align=True)
-            sub.active = getattr(p, flag)
-            sub.prop(p, first, text="")
-            sub.prop(p, last, text="")
+        _optional(layout, p, "use_walk_range", "walk_start", "walk_end", heading="Walk Frames")
+        _optional(layout, p, "use_reaction_range", "reaction_start", "reaction_end", heading="Reaction Frames")
         layout.prop(p, "frame_start")
 
 
