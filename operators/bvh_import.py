@@ -162,7 +162,8 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
             unmatched = w[len(retarget.UNMATCHED_PREFIX):].split(", ")
     sc = context.scene
     action, _slot = scene.write_motion(ob, on_rig, rig, action_name=action_name or name, frame_start=frame_start,
-                                       rotation_mode="KEEP", assign=False, owned=False)
+                                       rotation_mode="KEEP", assign=False, owned=False,
+                                       handles=False)
     action["painanim_source"] = os.path.basename(os.fspath(filepath))
     if fps_mode == "SET_SCENE":
         scene.set_scene_fps(sc, motion.fps)

@@ -344,7 +344,7 @@ def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rota
     B = rig.rest_q
     Binv = quat.conjugate(B)
     # Only the joints written: a layer of two arm bones converts two bones.
-    basis = quat.mul(quat.mul(Binv[None, joints], motion.rotations[:, joints]), B[None, joints])
+    basis = quat.sandwich(Binv[None, joints], motion.rotations[:, joints])
     loc_values = [(j, quat.rotate(Binv[j], motion.translations[:, j] - skel.offsets[j])) for j in locations]
     modes = [rotation_mode] * J if isinstance(rotation_mode, str) else list(rotation_mode)
     values_of = {}
@@ -532,7 +532,7 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
         quat_basis[:, j] = quat.from_axis_angle(aa[:, 1:], aa[:, 0])
     quat_basis = quat.normalize(quat_basis)
     B = rig.rest_q
-    rotations = quat.mul(quat.mul(B[None], quat_basis), quat.conjugate(B)[None])
+    rotations = quat.sandwich(B[None], quat_basis)
     translations = np.broadcast_to(skel.offsets, (F, J, 3)).copy()
     translations[:, has_loc] += quat.rotate(B[None, has_loc], loc[:, has_loc])
     if fps is None:

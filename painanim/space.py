@@ -99,7 +99,7 @@ def transform(motion: Motion, rotation: np.ndarray, scale: float = 1.0, *, up=No
     skel.offsets = scale * skel.offsets @ rot.T
     skel.end_sites = scale * skel.end_sites @ rot.T
     translations = scale * motion.translations @ rot.T
-    rotations = quat.mul(quat.mul(qm, motion.rotations), quat.conjugate(qm))
+    rotations = quat.sandwich(qm, motion.rotations)
     new_up = up if up is not None else axis_name(rot @ motion.up_vector).lstrip("-")
     fwd = axis_name(rot @ _axis_vec(motion.forward))
     return motion.replace(skeleton=skel, translations=translations, rotations=quat.normalize(rotations),

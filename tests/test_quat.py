@@ -296,3 +296,12 @@ def test_axis_angle_angle_canonical_normalize_identity():
     assert np.array_equal(quat.identity(), [1.0, 0, 0, 0])
     assert quat.identity((2, 3)).shape == (2, 3, 4)
     assert np.array_equal(quat.identity(5)[:, 0], np.ones(5))
+
+
+def test_sandwich_is_the_conjugation_by_m():
+    rng = np.random.default_rng(5)
+    m = quat.normalize(rng.normal(size=(7, 4)))
+    q = quat.normalize(rng.normal(size=(50, 7, 4)))
+    ref = quat.mul(quat.mul(m[None], q), quat.conjugate(m)[None])
+    np.testing.assert_allclose(quat.sandwich(m[None], q), ref, atol=1e-14)
+    np.testing.assert_allclose(quat.sandwich(m[3], q[:, 3]), ref[:, 3], atol=1e-14)
