@@ -1,9 +1,11 @@
-"""Import speed in real Blender: PainAnim's importer vs Blender's own, side by side.
+"""Speed in real Blender: PainAnim's importer vs Blender's own, and a re-bake.
 
 Run inside Blender (``blender -b --python bench_import.py``) with the extension
-installed; the same 10,000-frame, 31-joint clip as ``make bench`` (the CMU walk's
-motion lines repeated).  Prints both times and the ratio; exits non-zero if either
-importer fails or the poses differ (the speed is reported, not enforced).
+installed: the same 10,000-frame, 31-joint clip as ``make bench`` (the CMU walk's
+motion lines repeated), both importers timed and the poses compared; then the
+interactive case of ``make bench``, a re-bake of a 600-frame result on the samples.
+Exits non-zero if an importer fails or the poses differ (the speed is reported, not
+enforced).
 """
 
 from __future__ import annotations
@@ -60,7 +62,27 @@ def main() -> int:
     print(f"Blender {bpy.app.version_string}: import {FRAMES:,} frames x {len(ref.pose.bones)} joints: "
           f"ours {ours:.3f} s, import_anim.bvh {theirs:.3f} s, ratio {theirs / ours:.1f}x; "
           f"max bone-head difference {err:.2e} (file units)")
+    rebake()
     return 0 if err < 1e-3 else 1
+
+
+def rebake(frames_wanted=600):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.painanim.load_samples()
+    p = bpy.context.view_layer.objects.active.painanim
+    p.use_stationary_time = True
+    p.stationary_seconds = 1.0
+    for _ in range(3):   # the loop time that gives the wanted length
+        bpy.ops.painanim.bake_pain()
+        p.stationary_seconds += (frames_wanted - max(s.frame_end for s in p.stages)) / 30.0
+    times = []
+    for _ in range(5):
+        t = time.perf_counter()
+        bpy.ops.painanim.bake_pain()
+        times.append(time.perf_counter() - t)
+    times.sort()
+    print(f"Blender {bpy.app.version_string}: re-bake of {max(s.frame_end for s in p.stages)} frames: "
+          f"best {times[0] * 1000:.0f} ms of 5, median {times[2] * 1000:.0f} ms (make bench target < 150 ms)")
 
 
 if __name__ == "__main__":

@@ -17,8 +17,9 @@
 #      and exits non-zero if any step failed.  Nothing is skipped to make a run pass.
 #
 # Environment: PAINANIM_ZIP (use this zip), PAINANIM_SID_ROOT (root folder),
-#   PAINANIM_RB_STEPS (default "bg cli ui negative"; "bench" adds the import speed in
-#   Blender 5.2 vs its own importer, reported, not enforced), PAINANIM_RB_PYTEST_ARGS (extra args).
+#   PAINANIM_RB_STEPS (default "bg cli ui negative"; "bench" adds the import speed vs
+#   Blender 5.2's own importer and a re-bake, reported, not enforced),
+#   PAINANIM_RB_PYTEST_ARGS (extra args).
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -162,7 +163,7 @@ if want cli; then
     --python "$RUN_IN/tools/bl_pytest.py" -- "${PYTEST_ARGS[@]}" "$RUN_IN/tests/test_cli.py"
 fi
 if want bench; then
-  run_step "import speed (blender -b)" 600 "${IN_ROOT[@]}" blender -b --python-exit-code 1 \
+  run_step "import + re-bake speed (blender -b)" 600 "${IN_ROOT[@]}" blender -b --python-exit-code 1 \
     --python "$RUN_IN/tools/bench_import.py"
 fi
 ui_rc=1
