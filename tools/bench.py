@@ -2,8 +2,9 @@
 
 Prints ratios measured in this run on this machine (no stored numbers):
   1. BVH import (parse + armature + action) of a 10,000-frame, 31-joint clip built by
-     repeating the motion lines of the real CMU walk, vs ``bpy.ops.import_anim.bvh``;
-     the two armatures' evaluated poses are compared too.  Target: >= 10x.
+     repeating the motion lines of the real CMU walk, vs ``bpy.ops.import_anim.bvh``,
+     each into an empty scene (emptying it is not timed); the two armatures' evaluated
+     poses are compared too, and our import's phases are timed.  Target: >= 10x.
   2. Writing 10,000 frames x 31 bones (quaternions + root location) with our bulk
      writer vs one ``keyframe_insert`` per bone and frame.  The per-key baseline is
      timed on a 500-frame prefix and scaled linearly to 10,000 frames, which flatters
@@ -37,10 +38,13 @@ def long_bvh(path: Path, frames: int) -> Path:
     return out
 
 
-def best_of(fn, n=3):
+def best_of(fn, n=3, setup=None):
+    """Best time of ``n`` calls of ``fn``; ``setup`` runs untimed before each."""
     best = None
     result = None
     for _ in range(n):
+        if setup is not None:
+            setup()
         t = time.perf_counter()
         result = fn()
         dt = time.perf_counter() - t
@@ -62,18 +66,21 @@ def bench_import(tmp: Path) -> bool:
     path = long_bvh(tmp, 10_000)
     print(f"Blender {bpy.app.version_string} (bpy module), numpy {np.__version__}")
 
-    def ours():
+    # Each import starts from an empty scene; emptying it (freeing the last import's
+    # 10,000-frame action) is the harness's cost, not either importer's, so it is not timed.
+    def empty():
         bpy.ops.wm.read_homefile(use_empty=True)
+
+    def ours():
         bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0)
         return bpy.context.view_layer.objects.active
 
     def theirs():
-        bpy.ops.wm.read_homefile(use_empty=True)
         bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
         return bpy.context.view_layer.objects.active
 
-    t_ours, _ = best_of(ours)
-    t_theirs, _ = best_of(theirs, 2)
+    t_ours, _ = best_of(ours, setup=empty)
+    t_theirs, _ = best_of(theirs, 2, setup=empty)
     # Same poses: both into one scene, compared on every 500th frame.
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
@@ -86,7 +93,45 @@ def bench_import(tmp: Path) -> bool:
     order = [mine.pose.bones.find(pb.name) for pb in ref.pose.bones]
     err = float(np.abs(a - b[:, order]).max())
     print(f"  same poses: max bone-head difference {err:.2e} (file units)")
+    print("  where our import's time goes (three more imports, best of each phase): " + _import_phases(path))
     return row("import 10,000 frames x 31 joints", t_ours, t_theirs, 10) and err < 1e-3
+
+
+def _import_phases(path: Path) -> str:
+    """One more import with the phases timed (the best of three runs per phase)."""
+    import bpy
+
+    bvh_import = blender_env.sub("operators.bvh_import")
+    phases = {"parse": (bvh_import.bvh, "read_channels"), "armature": (bvh_import.scene, "build_armature"),
+              "pose": (bvh_import.pose, "bone_channels"), "keys": (bvh_import.scene, "write_pose_curves")}
+    best = {}
+    originals = {name: getattr(mod, fn) for name, (mod, fn) in phases.items()}
+
+    def timed(name, fn):
+        def wrapper(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt = time.perf_counter() - t
+                best[name] = min(best.get(name, dt), dt)
+        return wrapper
+
+    try:
+        for name, (mod, fn) in phases.items():
+            setattr(mod, fn, timed(name, originals[name]))
+        for _ in range(3):
+            bpy.ops.wm.read_homefile(use_empty=True)
+            t = time.perf_counter()
+            bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0)
+            dt = time.perf_counter() - t
+            best["total"] = min(best.get("total", dt), dt)
+    finally:
+        for name, (mod, fn) in phases.items():
+            setattr(mod, fn, originals[name])
+    rest = best["total"] - sum(best[k] for k in phases)
+    return (f"total {best['total']:.3f} s = " + ", ".join(f"{k} {best[k]:.3f}" for k in phases)
+            + f", the rest (scene update, operator) {rest:.3f}")
 
 
 def bench_bake() -> bool:
