@@ -9,7 +9,8 @@ Blender's importer (``io_anim_bvh``) wherever the format is loose, so poses agre
   OFFSET); a missing position axis reads as 0;
 * any rotation channel order per joint, 3- and 6-channel joints, ``End Site``;
 * names with spaces are joined with "_", duplicate names get ".001", ".002", ...;
-* tabs, CRLF or lone CR line ends, blank lines, exponent notation;
+* tabs, CRLF or lone CR line ends, blank lines, exponent notation, a UTF-8 byte-order
+  mark, UTF-16 text with one;
 * a ``Frames:`` count that disagrees with the motion lines: the lines win, with a
   warning;
 * a ``Frame Time`` printed rounded (0.0333333) gives the integer rate it was rounded
@@ -144,6 +145,12 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
 def parse_channels(data, *, path="<bvh>", report=None) -> "Channels":
     """Parse BVH text (``str`` or ``bytes``) into :class:`Channels`."""
     if isinstance(data, bytes):
+        if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+            # UTF-16 with a byte-order mark (some Windows tools write it).
+            try:
+                data = data.decode("utf-16").encode("utf-8")
+            except UnicodeDecodeError:
+                raise BvhError(path, 1, "expected UTF-16 text after the byte-order mark, found invalid data") from None
         nul = data.find(b"\x00")
         if nul >= 0:
             raise BvhError(path, len(_LINE_END_BYTES.split(data[:nul])), "expected text, found binary data (NUL byte)")
@@ -153,6 +160,8 @@ def parse_channels(data, *, path="<bvh>", report=None) -> "Channels":
             text = data.decode("latin-1")
     else:
         text = data
+    if text.startswith("\ufeff"):
+        text = text[1:]  # a UTF-8 byte-order mark
     lines = _Lines(path, text)
     warn_list = []
 

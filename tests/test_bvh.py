@@ -328,6 +328,19 @@ def test_parse_accepts_str_and_bytes():
     _same_motion(a, b)
 
 
+@pytest.mark.parametrize("encoding", ["utf-8-sig", "utf-16", "utf-16-be"])
+def test_byte_order_marks_are_read(tmp_path, encoding):
+    """Windows tools write a UTF-8 byte-order mark, or UTF-16 with one; Blender's own
+    importer stops at the first ("\\ufeffHIERARCHY").  CRLF line ends with it."""
+    text = base_text().replace("Chest", "Brust_\u00e4").replace("\n", "\r\n")
+    data = text.encode(encoding)
+    if encoding == "utf-16-be":
+        data = b"\xfe\xff" + data
+    m = read_quiet(write(tmp_path, "bom.bvh", data))
+    _same_motion(m, bvh.parse(text))
+    assert m.skeleton.names[1] == "Brust_\u00e4"
+
+
 def test_latin1_joint_name_and_utf8_name(tmp_path):
     t = base_text().replace("Chest", "Brust_\u00e4")
     m1 = read_quiet(write(tmp_path, "u.bvh", t.encode("utf-8")))
