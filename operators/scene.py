@@ -76,8 +76,13 @@ def blender_names(names) -> list:
     return out
 
 
-def rig_from_armature(ob) -> Rig:
-    """Read an armature object's rest pose into a :class:`Rig` (nothing is changed)."""
+def rig_from_armature(ob, *, single_root=True) -> Rig:
+    """Read an armature object's rest pose into a :class:`Rig` (nothing is changed).
+
+    ``single_root``: raise ValueError for an armature with several root bones (what
+    PainAnim's bakes and retargeting need); the importer's own multi-figure armatures
+    pass False.
+    """
     bones = ob.data.bones
     n = len(bones)
     names = [b.name for b in bones]
@@ -96,17 +101,18 @@ def rig_from_armature(ob) -> Rig:
         remap[order] = np.arange(n)
         parents = np.array([remap[parents[i]] if parents[i] >= 0 else -1 for i in order], dtype=np.int64)
     roots = np.nonzero(parents < 0)[0]
-    if len(roots) > 1:
+    if len(roots) > 1 and single_root:
         raise ValueError(f"armature {ob.name!r} has {len(roots)} root bones; PainAnim needs one root")
     heads = mats[:, :3, 3]
     offsets = heads.copy()
-    offsets[1:] = heads[1:] - heads[parents[1:]]
+    child = parents >= 0
+    offsets[child] = heads[child] - heads[parents[child]]
     tails = np.array([bones[nm].tail_local for nm in names], dtype=float)
     end_sites = np.full((n, 3), np.nan)
     has_child = np.zeros(n, dtype=bool)
     has_child[parents[parents >= 0]] = True
     end_sites[~has_child] = tails[~has_child] - heads[~has_child]
-    skel = Skeleton(names, parents, offsets, end_sites, ["YXZ"] * n, np.arange(n) == 0)
+    skel = Skeleton(names, parents, offsets, end_sites, ["YXZ"] * n, parents < 0)
     rest_q = quat.from_matrix(mats[:, :3, :3])
     return Rig(skel, rest_q)
 
@@ -135,7 +141,8 @@ def build_armature(context, skeleton: Skeleton, name: str, *, collection=None, r
     tails = np.empty_like(heads)
     children = [[] for _ in range(J)]
     for j in range(1, J):
-        children[parents[j]].append(j)
+        if parents[j] >= 0:
+            children[parents[j]].append(j)
     lengths = []
     for j in range(J):
         if not np.isnan(skeleton.end_sites[j]).any():
@@ -179,13 +186,15 @@ def build_armature(context, skeleton: Skeleton, name: str, *, collection=None, r
             eb.roll = 0.0
             made.append(eb)
         for j in range(1, J):
+            if parents[j] < 0:
+                continue  # another figure's root
             eb = made[j]
             eb.parent = made[parents[j]]
             if (not skeleton.position_channels[j]) and np.allclose(tails[parents[j]], heads[j], atol=1e-9):
                 eb.use_connect = True
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
-    rig = rig_from_armature(ob)
+    rig = rig_from_armature(ob, single_root=False)
     if sorted(rig.skeleton.names) != sorted(skeleton.names):
         raise ValueError("bone names changed when building the armature (names longer than 63 bytes?)")
     # Blender lists bones depth first; keep the source's channel facts in that order.

@@ -8,6 +8,7 @@ Blender's importer (``io_anim_bvh``) wherever the format is loose, so poses agre
 * a joint with position channels takes them as its local translation (replacing its
   OFFSET); a missing position axis reads as 0;
 * any rotation channel order per joint, 3- and 6-channel joints, ``End Site``;
+* several ``ROOT`` blocks (several figures): joint 0 and further roots;
 * names with spaces are joined with "_", duplicate names get ".001", ".002", ...;
 * tabs, CRLF or lone CR line ends, blank lines, exponent notation, a UTF-8 byte-order
   mark, UTF-16 text with one;
@@ -194,10 +195,10 @@ def parse_channels(data, *, path="<bvh>", report=None) -> "Channels":
             tokens, lineno = lines.next("JOINT, End Site, '}' or MOTION")
         key = tokens[0].upper()
         if key in ("ROOT", "JOINT"):
-            if key == "ROOT" and (stack or names):
-                raise lines.error(lineno, "expected one ROOT; a second ROOT is not supported")
+            if key == "ROOT" and stack:
+                raise lines.error(lineno, "expected JOINT, End Site or '}' inside a block, found ROOT")
             if key == "JOINT" and not stack:
-                raise lines.error(lineno, "expected MOTION after the ROOT's closing '}', found JOINT")
+                raise lines.error(lineno, "expected ROOT or MOTION after the ROOT's closing '}', found JOINT")
             if stack and stack[-1] == -2:
                 raise lines.error(lineno, "expected '}' closing the End Site, found JOINT")
             if len(tokens) < 2:
@@ -276,10 +277,13 @@ def parse_channels(data, *, path="<bvh>", report=None) -> "Channels":
         else:
             raise lines.error(lineno, f"expected JOINT, End Site, '}}' or MOTION, found {tokens[0][:40]!r}")
         if not stack and names and tokens == ["}"]:
-            # The ROOT block closed: the next thing must be MOTION.
+            # A ROOT block closed: MOTION, or another figure's ROOT (as Blender reads them).
             t, ln = lines.next("MOTION")
+            if t[0].upper() == "ROOT":
+                pending = (t, ln)
+                continue
             if t[0].upper() != "MOTION":
-                raise lines.error(ln, f"expected MOTION, found {t[0][:40]!r}")
+                raise lines.error(ln, f"expected ROOT or MOTION, found {t[0][:40]!r}")
             break
 
     t, ln = lines.next("'Frames:'")
@@ -426,7 +430,8 @@ def write(motion: Motion, path) -> None:
     out = ["HIERARCHY"]
     children = [[] for _ in range(J)]
     for j in range(1, J):
-        children[skel.parents[j]].append(j)
+        if skel.parents[j] >= 0:
+            children[skel.parents[j]].append(j)
     columns = []  # (joint, kind)
     orders = []
     for j in range(J):
@@ -457,7 +462,8 @@ def write(motion: Motion, path) -> None:
             out.append(ind + "\t}")
         out.append(ind + "}")
 
-    emit(0, 0)
+    for root in np.nonzero(skel.parents < 0)[0]:
+        emit(int(root), 0)
     F = motion.num_frames
     out.append("MOTION")
     out.append(f"Frames: {F}")

@@ -30,7 +30,9 @@ class Skeleton:
     """A joint hierarchy at rest.
 
     names        joint names, unique, ``(J,)``
-    parents      parent index per joint, -1 for the root; parents come before children
+    parents      parent index per joint, -1 for a root; parents come before children;
+                 joint 0 is the root (a BVH file with several ROOTs, several figures,
+                 has more roots after it, each with its joints)
     offsets      rest offset of each joint from its parent, in the parent's frame ``(J, 3)``
                  (for the root: its rest position)
     end_sites    offset of the joint's End Site, ``(J, 3)``, NaN where the joint has none
@@ -68,8 +70,8 @@ class Skeleton:
             raise ValueError("Skeleton arrays disagree on the number of joints")
         if n == 0:
             raise ValueError("a Skeleton needs at least one joint")
-        if self.parents[0] != -1 or np.any(self.parents[1:] >= np.arange(1, n)) or np.any(self.parents[1:] < 0):
-            raise ValueError("joint 0 must be the only root and parents must precede children")
+        if self.parents[0] != -1 or np.any(self.parents[1:] >= np.arange(1, n)) or np.any(self.parents[1:] < -1):
+            raise ValueError("joint 0 must be a root (parent -1) and parents must precede children")
         if len(set(self.names)) != n:
             raise ValueError("joint names must be unique")
 

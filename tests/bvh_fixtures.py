@@ -92,3 +92,16 @@ def odd_skeleton(frames=240, seed=0, with_two_axis_joint=False):
     lines += ["MOTION", f"Frames: {frames}", "Frame Time: 0.04"]
     lines += [" ".join(f"{v:.5f}" for v in row) for row in values]
     return "\n".join(lines) + "\n"
+
+
+def two_figures():
+    """Two figures in one file (two ROOT blocks, as multi-actor captures are written):
+    the second's root is offset and turns the other way."""
+    head, _, _ = GOOD.partition("MOTION")
+    first = head.split("HIERARCHY\n")[1]
+    second = (first.replace("ROOT Hips", "ROOT Hips2").replace("JOINT Chest", "JOINT Chest2")
+              .replace("\tOFFSET 0 0 0", "\tOFFSET 30 0 5", 1))
+    rows = ["0 90 0 0 0 0 10 0 0 50 80 0 -30 0 10 0 20 5",
+            "1 90 0 5 0 0 20 0 0 52 80 1 -35 5 10 0 25 5",
+            "2 91 0 10 5 0 30 5 0 54 81 2 -40 5 15 5 30 0"]
+    return "HIERARCHY\n" + first + second + "MOTION\nFrames: 3\nFrame Time: 0.033333\n" + "\n".join(rows) + "\n"

@@ -341,6 +341,32 @@ def test_byte_order_marks_are_read(tmp_path, encoding):
     assert m.skeleton.names[1] == "Brust_\u00e4"
 
 
+def test_two_root_blocks_are_two_figures(tmp_path):
+    """Several ROOTs (multi-actor captures), read as Blender's importer reads them: the
+    second root is a joint without a parent after the first figure's joints; FK places
+    each figure from its own root; a write reads back the same."""
+    from bvh_fixtures import two_figures
+
+    m = bvh.parse(two_figures())
+    sk = m.skeleton
+    assert sk.names == ["Hips", "Chest", "Hips2", "Chest2"]
+    assert list(sk.parents) == [-1, 0, -1, 2]
+    assert list(sk.position_channels) == [True, False, True, False]
+    pos = m.world_positions()
+    np.testing.assert_allclose(pos[:, 0], [[0, 90, 0], [1, 90, 0], [2, 91, 0]], atol=1e-12)
+    np.testing.assert_allclose(pos[:, 2], [[50, 80, 0], [52, 80, 1], [54, 81, 2]], atol=1e-12)
+    # Chest2 sits 10 above Hips2, turned by Hips2's rotation (Z -30, X 0, Y 10).
+    r = quat.from_euler(np.radians([-30.0, 0.0, 10.0]), "ZXY")
+    np.testing.assert_allclose(pos[0, 3], pos[0, 2] + quat.rotate(r, [0, 10, 0]), atol=1e-12)
+    path = tmp_path / "two.bvh"
+    bvh.write(m, path)
+    back = bvh.read(path)
+    assert back.skeleton.names == sk.names and list(back.skeleton.parents) == list(sk.parents)
+    np.testing.assert_allclose(back.world_positions(), pos, atol=1e-9)
+    with pytest.raises(bvh.BvhError, match="inside a block, found ROOT"):
+        bvh.parse(two_figures().replace("\tJOINT Chest2", "ROOT Nested", 1))
+
+
 def test_latin1_joint_name_and_utf8_name(tmp_path):
     t = base_text().replace("Chest", "Brust_\u00e4")
     m1 = read_quiet(write(tmp_path, "u.bvh", t.encode("utf-8")))
@@ -460,7 +486,7 @@ BAD = {
     "motion_lines_short_and_long": (_replace_line(21, "2 90 0 9 0 0 30 0 0 0")
                                     .replace("1 90 0 5 0 0 20 0 0", "1 90 0 5 0 0 20 0"), 20, ["found 8"]),
     "missing_motion_at_end": (_cut_after_line(15), 16, ["expected motion", "end of the file"]),
-    "missing_motion_keyword": (GOOD.replace("MOTION\n", ""), 16, ["expected motion", "'frames:'"]),
+    "missing_motion_keyword": (GOOD.replace("MOTION\n", ""), 16, ["expected root or motion", "'frames:'"]),
     "motion_inside_open_block": (GOOD.replace("\t}\n}\nMOTION", "\t}\nMOTION"), 15, ["'}'", "motion"]),
     "zero_frames": (_cut_after_line(18).replace("Frames: 3", "Frames: 0"), 19, ["at least one frame"]),
     "no_frame_lines": (_cut_after_line(18), 19, ["at least one frame"]),
@@ -475,7 +501,7 @@ BAD = {
     "missing_brace": (GOOD.replace("\tJOINT Chest\n\t{\n", "\tJOINT Chest\n"), 7, ["'{'"]),
     "joint_inside_end_site": (GOOD.replace("\t\t\tOFFSET 0 5 0\n", "\t\t\tOFFSET 0 5 0\n\t\t\tJOINT X\n"), 13,
                               ["closing the end site"]),
-    "second_root": (GOOD.replace("MOTION\n", "ROOT Again\n{\n", 1), 16, ["expected motion", "'root'"]),
+    "root_inside_a_joint": (GOOD.replace("\tJOINT Chest", "\tROOT Chest", 1), 6, ["inside a block", "root"]),
     # Line counting: CRLF and lone CR files, and a form feed that is not a line end.
     "crlf_error_line": (_replace_line(20, "1 90 0 5 x 0 20 0 0").replace("\n", "\r\n"), 20, ["'x'"]),
     "lone_cr_error_line": (_replace_line(20, "1 90 0 5 x 0 20 0 0").replace("\n", "\r"), 20, ["'x'"]),

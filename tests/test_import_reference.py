@@ -206,3 +206,37 @@ def test_joint_names_too_long_for_blender_are_clipped_like_blenders_importer(bl,
         for arm in armatures:
             err = np.abs(_heads_by_name(bl, arm, names, frames + 1) - pos[frames]).max()
             assert err <= TOL * motion.figure_height()
+
+
+def test_two_figures_import_as_blenders_importer_does(bl, tmp_path):
+    """A file with two ROOT blocks: one armature with two root bones, as Blender's
+    importer builds it, every joint where the core puts it; the bake, which needs one
+    figure, says so and changes nothing."""
+    from bvh_fixtures import two_figures
+
+    bpy = bl.bpy
+    path = tmp_path / "two.bvh"
+    path.write_text(two_figures())
+    motion, pos = _core_positions(path)
+    frames = np.arange(motion.num_frames)
+    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
+    ref = bpy.context.view_layer.objects.active
+    err = np.abs(_heads_by_name(bl, ref, motion.skeleton.names, frames + 1) - pos[frames]).max()
+    assert err <= TOL * motion.figure_height()
+    for mode in ("NATIVE", "QUATERNION"):
+        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+                                           rotation_mode=mode) == {"FINISHED"}
+        ob = bpy.context.view_layer.objects.active
+        assert sorted(b.name for b in ob.data.bones if b.parent is None) == ["Hips", "Hips2"]
+        err = np.abs(_heads_by_name(bl, ob, motion.skeleton.names, frames + 1) - pos[frames]).max()
+        assert err <= TOL * motion.figure_height(), (mode, err)
+    scene_mod = bl.sub("operators.scene")
+    with pytest.raises(ValueError, match="2 root bones"):
+        scene_mod.rig_from_armature(ob)
+    action = ob.animation_data.action
+    ob.painanim.walk_action = ob.painanim.reaction_action = action
+    tracks, actions = len(ob.animation_data.nla_tracks), len(bpy.data.actions)
+    with pytest.raises(RuntimeError, match="root bones"):
+        bpy.ops.painanim.bake_pain()
+    assert (len(ob.animation_data.nla_tracks), len(bpy.data.actions)) == (tracks, actions)
+    assert ob.animation_data.action == action
