@@ -50,7 +50,7 @@ def _scale_of(ch, scale):
 
 def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", frame_start=1,
          fps_mode="KEEP", action_name="", rotation_mode="NATIVE", update_scene_range=True,
-         target=None, roles=None, target_roles=None, report=print):
+         target=None, roles=None, target_roles=None, cyclic=False, report=print):
     """Import ``filepath``; returns ``(object, action)``.
 
     Without ``target`` a new armature is built from the file.  With ``target`` (an
@@ -60,8 +60,9 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     unmatched bones are reported, never fatal; the armature's rest pose, actions and
     NLA are not touched.  ``scale`` is "AUTO" or metres per file unit; ``fps_mode``
     one of FPS_MODES; ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as
-    Blender's importer) or "QUATERNION".  Raises ``painanim.bvh.BvhError`` for a
-    malformed file, before anything in the scene changes.
+    Blender's importer) or "QUATERNION"; ``cyclic`` loops the action (a Cycles modifier
+    on every curve).  Raises ``painanim.bvh.BvhError`` for a malformed file, before
+    anything in the scene changes.
     """
     ch = bvh.read_channels(filepath, report=report)
     name = bpy.path.display_name_from_filepath(os.fspath(filepath))
@@ -77,7 +78,7 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     if target is not None:
         return _load_onto(context, target, motion, name, filepath, frame_start=frame_start,
                           action_name=action_name, fps_mode=fps_mode, roles=roles, target_roles=target_roles,
-                          update_scene_range=update_scene_range, report=report)
+                          update_scene_range=update_scene_range, cyclic=cyclic, report=report)
     created_ob = created_arm = created_action = None
     old_fps = (sc.render.fps, sc.render.fps_base)
     old_range = (sc.frame_start, sc.frame_end)
@@ -107,6 +108,8 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
             num_frames, fps = motion.num_frames, motion.fps
         created_action = action
         action["painanim_source"] = os.path.basename(os.fspath(filepath))
+        if cyclic:
+            scene.make_cyclic(action)
         if fps_mode == "SET_SCENE":
             scene.set_scene_fps(sc, fps)
         if update_scene_range:
@@ -128,6 +131,37 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     return ob, action
 
 
+def load_files(context, paths, *, report=print, **options) -> list:
+    """:func:`load` for several files (``options`` as for it); returns ``[(object, action)]``.
+
+    All or nothing: every file is parsed before the scene changes (a malformed one
+    raises ``BvhError`` naming it), and if an import fails after others went in, what
+    this call made is removed again and the scene's frame rate and range come back.
+    """
+    paths = [os.fspath(p) for p in paths]
+    if len(paths) > 1:
+        quiet = lambda *a: None  # noqa: E731  (load reports the warnings)
+        for path in paths:
+            bvh.read_channels(path, report=quiet)
+    sc = context.scene
+    old = (sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end)
+    made = []
+    try:
+        for path in paths:
+            made.append(load(context, path, report=report, **options))
+    except Exception:
+        target = options.get("target")
+        for ob, action in reversed(made):
+            bpy.data.actions.remove(action)
+            if ob != target:
+                arm = ob.data
+                bpy.data.objects.remove(ob)
+                bpy.data.armatures.remove(arm)
+        sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end = old
+        raise
+    return made
+
+
 def parse_role_overrides(text: str) -> dict:
     """``"hand_r=RightHand, head=Head"`` -> ``{"hand_r": "RightHand", "head": "Head"}``."""
     out = {}
@@ -140,7 +174,7 @@ def parse_role_overrides(text: str) -> dict:
 
 
 def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name, fps_mode, roles,
-               target_roles, update_scene_range, report):
+               target_roles, update_scene_range, cyclic, report):
     from ..painanim import retarget
     from ..painanim import roles as _roles
 
@@ -165,6 +199,8 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
                                        rotation_mode="KEEP", assign=False, owned=False,
                                        handles=False)
     action["painanim_source"] = os.path.basename(os.fspath(filepath))
+    if cyclic:
+        scene.make_cyclic(action)
     if fps_mode == "SET_SCENE":
         scene.set_scene_fps(sc, motion.fps)
     if update_scene_range:

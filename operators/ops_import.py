@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper, orientation_helper
 
 from . import bvh_import
@@ -11,7 +11,7 @@ from . import bvh_import
 
 @orientation_helper(axis_forward="-Z", axis_up="Y")
 class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
-    """Import a BVH motion-capture file as an armature with a slotted action"""
+    """Import BVH motion-capture files, each as an armature with a slotted action (or as a new action on the active armature)"""
 
     bl_idname = "painanim.import_bvh"
     bl_label = "Import BVH (PainAnim)"
@@ -19,6 +19,9 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
 
     filename_ext = ".bvh"
     filter_glob: StringProperty(default="*.bvh", options={"HIDDEN"})
+    # Several files at once (the file browser's multiple selection, a drop of several).
+    files: CollectionProperty(type=bpy.types.OperatorFileListElement, options={"HIDDEN", "SKIP_SAVE"})
+    directory: StringProperty(subtype="DIR_PATH", options={"HIDDEN", "SKIP_SAVE"})
 
     scale_mode: EnumProperty(
         name="Scale",
@@ -71,6 +74,24 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
         name="Extend Scene Range", description="Extend the scene's end frame to the clip's last frame",
         default=True,
     )
+    use_cyclic: BoolProperty(
+        name="Loop", description="Loop the animation: a Cycles modifier on every curve (as Blender's importer)",
+        default=False,
+    )
+
+    def invoke(self, context, event):
+        # A drop on the 3D View (PAINANIM_FH_bvh) comes with the file set: the options
+        # in a dialog; otherwise the file browser.
+        return self.invoke_popup(context)
+
+    def paths(self) -> list:
+        """The files to import: the selected ones in ``directory``, else ``filepath``."""
+        import os
+
+        names = [f.name for f in self.files if f.name]
+        if names and self.directory:
+            return [os.path.join(self.directory, n) for n in names]
+        return [self.filepath]
 
     def execute(self, context):
         from ..painanim.bvh import BvhError
@@ -81,21 +102,24 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
             if target is None or target.type != "ARMATURE":
                 self.report({"ERROR"}, "Target is Active Armature, but the active object is not an armature")
                 return {"CANCELLED"}
+        paths = self.paths()
         try:
             src_roles = bvh_import.parse_role_overrides(self.source_roles)
             dst_roles = bvh_import.parse_role_overrides(self.target_roles)
-            ob, action = bvh_import.load(
-                context, self.filepath,
+            bvh_import.load_files(
+                context, paths,
                 scale="AUTO" if self.scale_mode == "AUTO" else self.scale,
                 axis_forward=self.axis_forward, axis_up=self.axis_up,
                 frame_start=self.frame_start, fps_mode=self.fps_mode,
                 action_name=self.action_name, rotation_mode=self.rotation_mode,
                 update_scene_range=self.update_scene_range, target=target, roles=src_roles,
-                target_roles=dst_roles, report=self.report,
+                target_roles=dst_roles, cyclic=self.use_cyclic, report=self.report,
             )
         except (BvhError, OSError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        if len(paths) > 1:
+            self.report({"INFO"}, f"Imported {len(paths)} files")
         return {"FINISHED"}
 
     def draw(self, context):
@@ -113,17 +137,31 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
         layout.prop(self, "rotation_mode")
         layout.prop(self, "action_name")
         layout.prop(self, "update_scene_range")
+        layout.prop(self, "use_cyclic")
         col = layout.column()
         col.active = self.target == "ACTIVE"
         col.prop(self, "source_roles")
         col.prop(self, "target_roles")
 
 
+class PAINANIM_FH_bvh(bpy.types.FileHandler):
+    """Drop .bvh files on the 3D View to import them with PainAnim."""
+
+    bl_idname = "PAINANIM_FH_bvh"
+    bl_label = "BVH (PainAnim)"
+    bl_import_operator = "painanim.import_bvh"
+    bl_file_extensions = ".bvh"
+
+    @classmethod
+    def poll_drop(cls, context):
+        return context.area is not None and context.area.type == "VIEW_3D"
+
+
 def menu_func_import(self, context):
     self.layout.operator(PAINANIM_OT_import_bvh.bl_idname, text="Motion Capture, PainAnim (.bvh)")
 
 
-classes = (PAINANIM_OT_import_bvh,)
+classes = (PAINANIM_OT_import_bvh, PAINANIM_FH_bvh)
 
 
 def register():

@@ -243,6 +243,16 @@ def set_scene_fps(scene_data, fps: float) -> None:
         r.fps, r.fps_base = max(1, int(round(fps))), base
 
 
+def make_cyclic(action) -> None:
+    """Loop ``action``: a Cycles F-modifier on every curve of every slot (as the Loop
+    option of Blender's BVH importer)."""
+    for slot in action.slots:
+        cb = channelbag_for(action, slot)
+        for fc in (cb.fcurves if cb is not None else ()):
+            if not any(m.type == "CYCLES" for m in fc.modifiers):
+                fc.modifiers.new("CYCLES")
+
+
 def animates_bones(action, bone_names) -> bool:
     """Whether any of ``action``'s curves (in any slot) drives one of ``bone_names``."""
     names = set(bone_names)
@@ -558,8 +568,11 @@ def _sample_curve(fc, frames: np.ndarray) -> np.ndarray:
     co = np.empty(2 * n, dtype=np.float32)
     kp.foreach_get("co", co)
     co = co.reshape(n, 2).astype(float)
-    if n >= len(frames) and not fc.modifiers:
-        # Keyed on every frame (what PainAnim and io_anim_bvh write): read the values.
+    plain = all(m.type == "CYCLES" and not m.mute for m in fc.modifiers) and (
+        len(frames) == 0 or (frames[0] >= co[0, 0] - 1e-4 and frames[-1] <= co[-1, 0] + 1e-4))
+    if n >= len(frames) and (not fc.modifiers or plain):
+        # Keyed on every frame (what PainAnim and io_anim_bvh write): read the values
+        # (a Cycles modifier changes nothing inside the keyed range).
         idx = np.searchsorted(co[:, 0], frames - 1e-4)
         idx = np.minimum(idx, n - 1)
         if np.all(np.abs(co[idx, 0] - frames) < 1e-4):

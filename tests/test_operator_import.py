@@ -123,3 +123,78 @@ def _op_exists(bpy, name):
         return True
     except (KeyError, AttributeError):
         return False
+
+
+def _files(paths):
+    return {"directory": str(paths[0].parent), "files": [{"name": p.name} for p in paths]}
+
+
+def test_several_files_at_once(bl, tmp_path):
+    """The file browser's multiple selection (and a drop of several files): one armature
+    each, or, onto the active armature, one new action each."""
+    bpy = bl.bpy
+    walk = tmp_path / "walk.bvh"
+    walk.write_bytes((SAMPLES / "walk_cmu_131_01.bvh").read_bytes())
+    tiny = tmp_path / "tiny.bvh"
+    tiny.write_text(GOOD)
+    assert bpy.ops.painanim.import_bvh(**_files([walk, tiny])) == {"FINISHED"}
+    arms = sorted((o.name, o.animation_data.action.name) for o in bpy.data.objects if o.type == "ARMATURE")
+    assert arms == [("tiny", "tiny"), ("walk", "walk")]
+    # Onto one rig: the walk twice as two actions, the rig's bones untouched.
+    rig = bpy.data.objects["walk"]
+    bpy.context.view_layer.objects.active = rig
+    bones = [tuple(np.array(b.matrix_local).ravel()) for b in rig.data.bones]
+    other = tmp_path / "walk_again.bvh"
+    other.write_bytes(walk.read_bytes())
+    n_actions = len(bpy.data.actions)
+    assert bpy.ops.painanim.import_bvh(target="ACTIVE", **_files([walk, other])) == {"FINISHED"}
+    assert len(bpy.data.actions) == n_actions + 2
+    assert [tuple(np.array(b.matrix_local).ravel()) for b in rig.data.bones] == bones
+
+
+def test_several_files_with_a_bad_one_change_nothing(bl, tmp_path):
+    bpy = bl.bpy
+    good = tmp_path / "a_good.bvh"
+    good.write_text(GOOD)
+    data, line = BAD["non_numeric"]
+    bad = tmp_path / "b_bad.bvh"
+    bad.write_text(data)
+    before = _snapshot(bpy)
+    with pytest.raises(RuntimeError, match=f"b_bad.bvh, line {line}"):
+        bpy.ops.painanim.import_bvh(**_files([good, bad]))
+    assert _snapshot(bpy) == before
+    # A failure after the first file went in (a retarget onto a rig without legs) takes
+    # the first import back out too.
+    bpy.ops.painanim.import_bvh(filepath=str(good))
+    walk = tmp_path / "c_walk.bvh"
+    walk.write_bytes((SAMPLES / "walk_cmu_131_01.bvh").read_bytes())
+    before = _snapshot(bpy)
+    with pytest.raises(RuntimeError, match="thigh"):
+        bpy.ops.painanim.import_bvh(target="ACTIVE", **_files([good, walk]))
+    assert _snapshot(bpy) == before
+
+
+def test_loop_option_repeats_the_clip(bl, tmp_path):
+    bpy = bl.bpy
+    scene_mod = bl.sub("operators.scene")
+    path = SAMPLES / "walk_cmu_131_01.bvh"
+    assert bpy.ops.painanim.import_bvh(filepath=str(path), use_cyclic=True) == {"FINISHED"}
+    ad = bpy.context.view_layer.objects.active.animation_data
+    cb = scene_mod.channelbag_for(ad.action, ad.action_slot)
+    assert all([m.type for m in fc.modifiers] == ["CYCLES"] for fc in cb.fcurves)
+    lo, hi = ad.action.frame_range
+    for fc in list(cb.fcurves)[:6]:
+        assert abs(fc.evaluate(hi + 3) - fc.evaluate(lo + 3)) < 1e-6
+    # Reading the clip back (as a bake does) sees the keys themselves.
+    ob = bpy.context.view_layer.objects.active
+    looped = scene_mod.read_motion(ob)
+    assert bpy.ops.painanim.import_bvh(filepath=str(path)) == {"FINISHED"}
+    plain = scene_mod.read_motion(bpy.context.view_layer.objects.active)
+    np.testing.assert_array_equal(looped.rotations, plain.rotations)
+
+
+def test_bvh_files_dropped_on_the_3d_view_use_painanim(bl):
+    bpy = bl.bpy
+    fh = bpy.types.FileHandler.bl_rna_get_subclass_py("PAINANIM_FH_bvh")
+    assert fh is not None and fh.bl_import_operator == "painanim.import_bvh"
+    assert fh.bl_file_extensions == ".bvh"

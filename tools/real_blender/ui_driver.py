@@ -316,6 +316,7 @@ def find_button_bands(img, rect, geo, strip, tol=5):
 class UITest:
     LOAD = "painanim.load_samples"
     BAKE = "painanim.bake_pain"
+    IMPORT = "painanim.import_bvh"
 
     def __init__(self, s: Session, args):
         self.s = s
@@ -521,6 +522,39 @@ class UITest:
         self.neutral_mouse(geo)
         s.grab("03_after_bake.png")
         s.crop("03_after_bake.png", "panel_after_bake.png", rect)
+        self.import_opens_the_file_browser()
+
+    def import_opens_the_file_browser(self):
+        """Import BVH (no file chosen yet) opens Blender's file browser; Escape closes it
+        and nothing is imported."""
+        s = self.s
+        found, _ = self.find_buttons("04_before_import.png", [self.IMPORT])
+        before = s.request("state")
+        if before["file_browsers"]:
+            raise StepFailed(f"a file browser is open before Import was clicked ({before['file_browsers']})")
+        s.click(*found[self.IMPORT]["click"])
+        deadline = time.time() + 20
+        st = before
+        while time.time() < deadline and not st["file_browsers"]:
+            time.sleep(0.3)
+            st = s.request("state")
+        if not st["file_browsers"]:
+            raise StepFailed("Import BVH: no file browser opened within 20 s")
+        time.sleep(0.5)
+        s.grab("05_import_file_browser.png")
+        s.x("key", "Escape")
+        deadline = time.time() + 20
+        while time.time() < deadline and st["file_browsers"]:
+            time.sleep(0.3)
+            st = s.request("state")
+        if st["file_browsers"]:
+            raise StepFailed("Import BVH: Escape did not close the file browser")
+        if st["objects"] != before["objects"] or st["actions"] != before["actions"]:
+            raise StepFailed("Import BVH cancelled in the file browser changed the scene")
+        new = st["exceptions"][len(before["exceptions"]):]
+        if new:
+            raise StepFailed(f"Import BVH: Blender raised {new[-1]['type']}: {new[-1]['message']}")
+        self.step("Import BVH opened the file browser; Escape closed it, nothing imported")
 
     def finish(self):
         s = self.s

@@ -196,6 +196,8 @@ def state():
         "mode": active.mode if active else None,
         "actions": sorted(a.name for a in bpy.data.actions),
         "frame_range": [bpy.context.scene.frame_start, bpy.context.scene.frame_end],
+        # Areas showing a file browser, in any window (Import opens one in a new window).
+        "file_browsers": sum(1 for w in wm.windows for a in w.screen.areas if a.type == "FILE_BROWSER"),
         "exceptions": list(_exceptions),
         "broken": list(_state["broken"]),
         "ticks": _state["ticks"],
