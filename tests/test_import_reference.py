@@ -240,3 +240,28 @@ def test_two_figures_import_as_blenders_importer_does(bl, tmp_path):
         bpy.ops.painanim.bake_pain()
     assert (len(ob.animation_data.nla_tracks), len(bpy.data.actions)) == (tracks, actions)
     assert ob.animation_data.action == action
+
+
+@pytest.mark.parametrize("axes", [("Y", "Z"), ("X", "-Y"), ("-Z", "-X")])
+def test_axis_options_match_blenders_importer(bl, axes):
+    """Forward/up options other than the default: our operator and Blender's importer,
+    given the same ones, put every joint in the same place."""
+    from clips import SAMPLES
+
+    bpy = bl.bpy
+    path = SAMPLES / "walk_cmu_131_01.bvh"
+    fwd, up = axes
+    bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0, axis_forward=fwd, axis_up=up)
+    ref = bpy.context.view_layer.objects.active
+    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+                                       axis_forward=fwd, axis_up=up) == {"FINISHED"}
+    ob = bpy.context.view_layer.objects.active
+    motion = bvh.read(path)
+    names = motion.skeleton.names
+    frames = np.arange(1, 995, 30)
+    a = _heads_by_name(bl, ref, names, frames)
+    b = _heads_by_name(bl, ob, names, frames)
+    assert np.abs(a - b).max() <= TOL * motion.figure_height()
+    # And not the default axes' result: the option took effect.
+    c = _core_positions(path)[1][frames - 1]
+    assert np.abs(b - c).max() > 1.0
