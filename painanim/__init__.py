@@ -31,5 +31,5 @@ Mutation
     docstring says so.
 """
 
-__all__ = ["bvh", "quat", "motion", "space", "resample", "curves", "blend", "ik", "motiongraph", "roles",
+__all__ = ["bvh", "quat", "motion", "space", "pose", "resample", "curves", "blend", "ik", "motiongraph", "roles",
            "retarget", "settings", "pipeline"]
