@@ -13,10 +13,10 @@ product per joint and frame, a 3x3 product, and the Euler extraction of the rota
 mode.  Locations (joints with position channels) are ``scale * N_j (t - offset_j)``.
 
 Rotations run in float32, the precision F-curve keys are stored in, with the angle
-unwrapping done in whole turns so long clips do not accumulate rounding; locations
-are computed in float64 (translation minus offset cancels) and rounded at the end.  The result
-equals converting ``Channels.to_motion()`` with :func:`painanim.space.to_blender` and
-taking ``B^-1 q B`` per bone (a test holds the two together).
+unwrapping done in whole turns so long clips do not accumulate rounding; locations are
+computed in float64 (translation minus offset cancels) and rounded at the end.  The
+result equals converting ``Channels.to_motion()`` with :func:`painanim.space.to_blender`
+and taking ``B^-1 q B`` per bone (tests hold the two together).
 """
 
 from __future__ import annotations
