@@ -1172,6 +1172,38 @@ def blend_transitions(motion: Motion, frames, blend_frames: int, *,
                           warnings=list(motion.warnings))
 
 
+@dataclass
+class LoopGraph:
+    """A loop range made ready for walks: its §8.1 selection and §8.2 graph, with the
+    world pose and root-relative positions they were measured on and the timings."""
+
+    selection: LoopSelection
+    graph: MotionGraph
+    world: tuple
+    positions: np.ndarray
+    seconds: dict
+
+
+def loop_graph(motion: Motion, first: int, last: int, delta: float = None, d_threshold: float = None, *,
+               speed_threshold: float = None, remove_heading: bool = False, minima: str = None,
+               coverage: float = COVERAGE, min_gap: int = None, tabu_seconds: float = TABU_SECONDS,
+               world=None) -> LoopGraph:
+    """:func:`selective_loop` then :func:`build_graph` on ``first .. last`` (backward
+    jumps shorter than the tabu window left out), as :func:`synthesize_loop` does;
+    ``world`` may pass ``motion.forward_kinematics()``."""
+    world = world if world is not None else motion.forward_kinematics()
+    t = time.perf_counter()
+    positions = root_relative_positions(motion, remove_heading=remove_heading, world=world)
+    sel = selective_loop(motion, first, last, delta, speed_threshold=speed_threshold, world=world,
+                         positions=positions)
+    seconds = {"select": time.perf_counter() - t}
+    graph = build_graph(motion, sel.frames, d_threshold, reference=sel.reference, min_gap=min_gap,
+                        min_back=int(round(tabu_seconds * motion.fps)) + 1, minima=minima,
+                        coverage=coverage, world=world, positions=positions)
+    seconds.update({"graph_" + k: v for k, v in graph.seconds.items() if k != "total"})
+    return LoopGraph(sel, graph, world, positions, seconds)
+
+
 def synthesize_loop(motion: Motion, num_frames: int, first: int = None, last: int = None, seed=0,
                     delta: float = None, d_threshold: float = None, blend_frames: int = None, *,
                     search=None, search_seconds=None, end_frame: int = None,
@@ -1179,7 +1211,7 @@ def synthesize_loop(motion: Motion, num_frames: int, first: int = None, last: in
                     tabu_seconds: float = TABU_SECONDS, min_run_seconds: float = MIN_RUN_SECONDS,
                     mean_run_seconds: float = MEAN_RUN_SECONDS,
                     root_settle_seconds: float = ROOT_SETTLE_SECONDS,
-                    speed_threshold: float = None, min_gap: int = None) -> tuple:
+                    speed_threshold: float = None, min_gap: int = None, prepared: LoopGraph = None) -> tuple:
     """The hurt loop (§8): ``(Motion of exactly num_frames frames, LoopReport)``.
 
     ``first``/``last`` (inclusive) give the loop range; by default it is
@@ -1189,7 +1221,8 @@ def synthesize_loop(motion: Motion, num_frames: int, first: int = None, last: in
     backward jumps shorter than the tabu window are left out), :func:`random_walk`
     (``seed``, ``tabu_seconds``, ``min_run_seconds``, ``mean_run_seconds``,
     ``end_frame``) and :func:`blend_transitions` (``blend_frames``, default 0.1 s of
-    frames but at least 2; ``root_settle_seconds``).  The output starts at the
+    frames but at least 2; ``root_settle_seconds``).  ``prepared``: the
+    :func:`loop_graph` of these same arguments, when the caller has it already.  The output starts at the
     reference posture and ends at or near the posture of ``end_frame`` (any source
     frame; default the reference), so it can hand over to the next stage.  Frame order
     inside natural runs is the source's.  The result has the input's skeleton (a
@@ -1197,28 +1230,24 @@ def synthesize_loop(motion: Motion, num_frames: int, first: int = None, last: in
     """
     t0 = time.perf_counter()
     seconds = {}
-    world = motion.forward_kinematics()
+    world = prepared.world if prepared is not None else motion.forward_kinematics()
     if speed_threshold is None:
         speed_threshold = default_speed_threshold(motion)
-    if first is None or last is None:
+    if prepared is not None and (first is None or last is None):
+        raise ValueError("synthesize_loop: 'prepared' needs the first and last it was made from")
+    if prepared is None and (first is None or last is None):
         f0, l0 = longest_stationary_stretch(motion, search=search, search_seconds=search_seconds,
                                             speed_threshold=speed_threshold, world=world)
         first = f0 if first is None else first
         last = l0 if last is None else last
     seconds["stretch"] = time.perf_counter() - t0
 
-    t = time.perf_counter()
-    positions = root_relative_positions(motion, remove_heading=remove_heading, world=world)
-    sel = selective_loop(motion, first, last, delta, speed_threshold=speed_threshold, world=world,
-                         positions=positions)
-    seconds["select"] = time.perf_counter() - t
-
-    graph = build_graph(motion, sel.frames, d_threshold, reference=sel.reference, min_gap=min_gap,
-                        min_back=int(round(tabu_seconds * motion.fps)) + 1, minima=minima,
-                        coverage=coverage, world=world, positions=positions)
-    for k, v in graph.seconds.items():
-        if k != "total":
-            seconds["graph_" + k] = v
+    if prepared is None:
+        prepared = loop_graph(motion, first, last, delta, d_threshold, speed_threshold=speed_threshold,
+                              remove_heading=remove_heading, minima=minima, coverage=coverage, min_gap=min_gap,
+                              tabu_seconds=tabu_seconds, world=world)
+    sel, graph, positions = prepared.selection, prepared.graph, prepared.positions
+    seconds.update(prepared.seconds)
 
     t = time.perf_counter()
     end_posture = None if end_frame is None else positions[int(end_frame)]

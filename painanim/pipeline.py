@@ -341,21 +341,16 @@ def _impact_joint(skeleton, bone: str) -> int:
 
 
 def _loop_exit(R_al: Motion, first: int, last: int, s: PainSettings) -> tuple:
-    """``(exit, positions, d_threshold)``: the last source frame of the loop's motion graph (the
-    latest posture the loop can reach, so the recovery replays as little of the
-    stationary stretch as the graph allows), the root-relative positions of every frame
-    (:func:`motiongraph.root_relative_positions`) and the graph's transition threshold."""
-    world = R_al.forward_kinematics()
-    positions = motiongraph.root_relative_positions(R_al, world=world)
+    """``(exit, prepared)``: the last source frame of the loop's motion graph (the latest
+    posture the loop can reach, so the recovery replays as little of the stationary
+    stretch as the graph allows) and the :class:`motiongraph.LoopGraph` itself (its
+    root-relative positions of every frame and transition threshold), for the loop."""
     try:
-        sel = motiongraph.selective_loop(R_al, first, last, s.loop_delta, world=world, positions=positions)
-        graph = motiongraph.build_graph(R_al, sel.frames, s.loop_threshold, reference=sel.reference,
-                                        min_back=motiongraph.default_min_back(R_al.fps), world=world,
-                                        positions=positions)
+        prepared = motiongraph.loop_graph(R_al, first, last, s.loop_delta, s.loop_threshold)
     except ValueError as exc:
         raise ValueError(f"setting 'loop_range': frames {first}..{last} (at {R_al.fps:g} fps) cannot be "
                          f"looped: {exc}") from None
-    return int(graph.frames[-1]), positions, graph.d_threshold
+    return int(prepared.graph.frames[-1]), prepared
 
 
 # -- the timeline ---------------------------------------------------------------------------------------
@@ -446,10 +441,11 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
     else:
         n_loop = max(max(1, sec(s.min_loop_seconds)), f_lower - (n_app + n_impact))
     t0 = time.perf_counter()
-    exit_frame, positions, d_threshold = _loop_exit(R_al, l_first, l_last, s)
+    exit_frame, prepared = _loop_exit(R_al, l_first, l_last, s)
+    positions, d_threshold = prepared.positions, prepared.graph.d_threshold
     loop, loop_rep = motiongraph.synthesize_loop(
         R_al, n_loop, first=l_first, last=l_last, seed=s.seed, delta=s.loop_delta, d_threshold=s.loop_threshold,
-        blend_frames=_loop_blend(s, fps), end_frame=exit_frame)
+        blend_frames=_loop_blend(s, fps), end_frame=exit_frame, prepared=prepared)
     loop_src = np.asarray(loop_rep.frames, dtype=np.int64)
     if loop_src[0] != ref:
         raise RuntimeError(f"the hurt loop starts on frame {loop_src[0]}, not on its reference {ref}")
