@@ -50,7 +50,7 @@ def _scale_of(ch, scale):
 
 def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", frame_start=1,
          fps_mode="KEEP", action_name="", rotation_mode="NATIVE", update_scene_range=True,
-         target=None, roles=None, target_roles=None, cyclic=False, report=print):
+         target=None, roles=None, target_roles=None, cyclic=False, channels=None, report=print):
     """Import ``filepath``; returns ``(object, action)``.
 
     Without ``target`` a new armature is built from the file.  With ``target`` (an
@@ -61,10 +61,11 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     NLA are not touched.  ``scale`` is "AUTO" or metres per file unit; ``fps_mode``
     one of FPS_MODES; ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as
     Blender's importer) or "QUATERNION"; ``cyclic`` loops the action (a Cycles modifier
-    on every curve).  Raises ``painanim.bvh.BvhError`` for a malformed file, before
-    anything in the scene changes.
+    on every curve); ``channels`` the file already parsed (``painanim.bvh.read_channels``).
+    Raises ``painanim.bvh.BvhError`` for a malformed file, before anything in the scene
+    changes.
     """
-    ch = bvh.read_channels(filepath, report=report)
+    ch = channels if channels is not None else bvh.read_channels(filepath, report=report)
     name = bpy.path.display_name_from_filepath(os.fspath(filepath))
     if target is None:
         _fit_bone_names(ch, name, report)
@@ -139,16 +140,13 @@ def load_files(context, paths, *, report=print, **options) -> list:
     this call made is removed again and the scene's frame rate and range come back.
     """
     paths = [os.fspath(p) for p in paths]
-    if len(paths) > 1:
-        quiet = lambda *a: None  # noqa: E731  (load reports the warnings)
-        for path in paths:
-            bvh.read_channels(path, report=quiet)
+    parsed = [bvh.read_channels(path, report=report) for path in paths]
     sc = context.scene
     old = (sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end)
     made = []
     try:
-        for path in paths:
-            made.append(load(context, path, report=report, **options))
+        for path, ch in zip(paths, parsed):
+            made.append(load(context, path, channels=ch, report=report, **options))
     except Exception:
         target = options.get("target")
         for ob, action in reversed(made):
