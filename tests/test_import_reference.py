@@ -74,12 +74,6 @@ def _curve_arrays(scene_mod, action, slot):
     return out
 
 
-def _angle_between(qa, qb):
-    qa, qb = quat.normalize(qa), quat.normalize(qb)
-    d = np.minimum(np.linalg.norm(qa - qb, axis=-1), np.linalg.norm(qa + qb, axis=-1))
-    return 4.0 * np.arcsin(np.clip(0.5 * d, 0.0, 1.0))
-
-
 @pytest.mark.parametrize("rotation_mode", ["NATIVE", "QUATERNION"])
 @pytest.mark.parametrize("path", FILES, ids=[p.name for p in FILES])
 def test_import_writes_what_the_motion_route_writes(bl, path, rotation_mode):
@@ -128,7 +122,7 @@ def test_import_writes_what_the_motion_route_writes(bl, path, rotation_mode):
             qa, qb = quat.from_euler(a[:, idx], order), quat.from_euler(b[:, idx], order)
             # Same continuity choices as the general route, up to float32 near gimbal lock.
             assert np.abs(a - b).max() < 5e-3, (pb.name, np.abs(a - b).max())
-        err = _angle_between(qa, qb).max()
+        err = quat.angle(quat.mul(quat.conjugate(qa), qb)).max()
         assert err < 2e-5, (pb.name, err)
 
 

@@ -59,11 +59,10 @@ def _reference(ch, rot, scale, rest_q):
 
 
 def _angle_between(qa, qb):
-    """Rotation angle between unit quaternions, accurate for small angles (arccos of
-    the dot product is not: a float32 norm error of 1e-7 reads as 1e-3 rad)."""
-    qa, qb = quat.normalize(qa), quat.normalize(qb)
-    d = np.minimum(np.linalg.norm(qa - qb, axis=-1), np.linalg.norm(qa + qb, axis=-1))
-    return 4.0 * np.arcsin(np.clip(0.5 * d, 0.0, 1.0))
+    """Rotation angle between quaternions: ``quat.angle`` of the difference (atan2, so
+    accurate for small angles and unaffected by float32 norm errors, which arccos of the
+    dot product reads as 1e-3 rad)."""
+    return quat.angle(quat.mul(quat.conjugate(qa), qb))
 
 
 def _rotation_error(euler_xyz, mode, q):
