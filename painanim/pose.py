@@ -207,18 +207,12 @@ def _compat_sequence(ang, alt):
     Staying with a solution or switching to the other is decided per frame by which is
     nearer the previous frame (angles compared modulo 2 pi); the running parity of the
     switches says which solution each frame uses.  Frame 0 takes the solution nearer
-    zero, as Blender's compat conversion from (0, 0, 0) does.
+    zero, as Blender's compat conversion from (0, 0, 0) does.  ``(F, G, 3)``, F >= 2:
+    :func:`_continuous` hands it the joints that need the choice.
     """
-    if len(ang) == 0:
-        return ang
-    steps = ang[1:] - ang[:-1]
-    wrapped = steps - 2 * _pi(ang) * _turns(steps)
-    first = _wrapped_abs_sum(alt[0]) < _wrapped_abs_sum(ang[0])
-    if len(steps) == 0 or (np.abs(wrapped).max() < 1.0 and not first.any()):
-        # No frame comes near a flip (the usual case): unwrapping is all it takes.
-        return _unwrap(ang)
-    stay = np.abs(wrapped).sum(axis=-1)
+    stay = _wrapped_abs_sum(ang[1:] - ang[:-1])
     switch = _wrapped_abs_sum(alt[1:] - ang[:-1])
+    first = _wrapped_abs_sum(alt[0]) < _wrapped_abs_sum(ang[0])
     use_alt = np.concatenate((first[None], switch < stay), axis=0)
     use_alt = np.cumsum(use_alt, axis=0) % 2 == 1
     return _unwrap(np.where(use_alt[..., None], alt, ang))
