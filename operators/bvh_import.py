@@ -81,8 +81,7 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
                           action_name=action_name, fps_mode=fps_mode, roles=roles, target_roles=target_roles,
                           update_scene_range=update_scene_range, cyclic=cyclic, report=report)
     created_ob = created_arm = created_action = None
-    old_fps = (sc.render.fps, sc.render.fps_base)
-    old_range = (sc.frame_start, sc.frame_end)
+    old = _frame_settings(sc)
     try:
         skeleton = (motion or space.to_blender(ch.rest_motion(), factor, axis_forward, axis_up)).skeleton
         ob, rig = scene.build_armature(context, skeleton, name)
@@ -118,14 +117,7 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
             if sc.frame_end < last:
                 sc.frame_end = last
     except Exception:
-        if created_action is not None:
-            bpy.data.actions.remove(created_action)
-        if created_ob is not None:
-            bpy.data.objects.remove(created_ob)
-        if created_arm is not None:
-            bpy.data.armatures.remove(created_arm)
-        sc.render.fps, sc.render.fps_base = old_fps
-        sc.frame_start, sc.frame_end = old_range
+        _take_back(sc, old, [(created_ob, created_arm, created_action)])
         raise
     report({"INFO"}, f"Imported {name}: {len(skeleton)} bones, {num_frames} frames "
                      f"at {fps:.4g} fps, scale {factor:.4g} ({unit})")
@@ -142,22 +134,34 @@ def load_files(context, paths, *, report=print, **options) -> list:
     paths = [os.fspath(p) for p in paths]
     parsed = [bvh.read_channels(path, report=report) for path in paths]
     sc = context.scene
-    old = (sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end)
+    old = _frame_settings(sc)
     made = []
     try:
         for path, ch in zip(paths, parsed):
             made.append(load(context, path, channels=ch, report=report, **options))
     except Exception:
         target = options.get("target")
-        for ob, action in reversed(made):
-            bpy.data.actions.remove(action)
-            if ob != target:
-                arm = ob.data
-                bpy.data.objects.remove(ob)
-                bpy.data.armatures.remove(arm)
-        sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end = old
+        _take_back(sc, old, [(None, None, action) if ob == target else (ob, ob.data, action)
+                             for ob, action in made])
         raise
     return made
+
+
+def _frame_settings(sc) -> tuple:
+    return sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end
+
+
+def _take_back(sc, frame_settings, made) -> None:
+    """Remove what imports made (``(object, armature, action)``, None where one made
+    none), newest first, and put the scene's frame rate and range back."""
+    for ob, arm, action in reversed(made):
+        if action is not None:
+            bpy.data.actions.remove(action)
+        if ob is not None:
+            bpy.data.objects.remove(ob)
+        if arm is not None:
+            bpy.data.armatures.remove(arm)
+    sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end = frame_settings
 
 
 def parse_role_overrides(text: str) -> dict:
