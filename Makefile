@@ -12,7 +12,7 @@ VERSION := $(shell sed -n 's/^version *= *"\(.*\)"/\1/p' blender_manifest.toml)
 # bpy 4.5 can hang at exit if a class stays registered: never let a run hang CI.
 TIMEOUT := timeout -k 30 1500
 
-.PHONY: venv test demo bench bench-blender package test-blender clean
+.PHONY: venv test lint demo bench bench-blender package test-blender clean
 
 venv: $(STAMP)
 
@@ -22,8 +22,12 @@ $(STAMP): $(REQ)
 	$(PY) -m pip install -q --disable-pip-version-check -r $(REQ)
 	touch $@
 
-test: $(STAMP)
+test: $(STAMP) lint
 	$(TIMEOUT) $(PY) -m pytest tests -q --ignore=tests/real_blender
+
+# ruff (pinned in requirements/, configured in pyproject.toml) over the whole repository.
+lint: $(STAMP)
+	$(PY) -m ruff check .
 
 demo: $(STAMP)
 	$(TIMEOUT) $(PY) tools/demo.py --out out

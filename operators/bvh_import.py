@@ -56,7 +56,8 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     Without ``target`` a new armature is built from the file.  With ``target`` (an
     armature object) the clip is put on it as a new slotted action: bones matched by
     exact name first, then by bone role (``roles`` / ``target_roles`` override single
-    roles of the file's skeleton / the armature: dicts role -> bone name), retargeted so each bone follows the source's orientation change;
+    roles of the file's skeleton / the armature: dicts role -> bone name), retargeted so each bone
+    follows the source's orientation change;
     unmatched bones are reported, never fatal; the armature's rest pose, actions and
     NLA are not touched.  ``scale`` is "AUTO" or metres per file unit; ``fps_mode``
     one of FPS_MODES; ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+
 from bpy_extras.io_utils import ImportHelper, orientation_helper
 
 from . import bvh_import
@@ -11,7 +12,8 @@ from . import bvh_import
 
 @orientation_helper(axis_forward="-Z", axis_up="Y")
 class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
-    """Import BVH motion-capture files, each as an armature with a slotted action (or as a new action on the active armature)"""
+    """Import BVH motion-capture files, each as an armature with a slotted action (or as a new action
+    on the active armature)"""
 
     bl_idname = "painanim.import_bvh"
     bl_label = "Import BVH (PainAnim)"

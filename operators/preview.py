@@ -13,6 +13,7 @@ import tempfile
 from pathlib import Path
 
 import bpy
+
 import numpy as np
 
 PROXY_TAG = "painanim_preview"

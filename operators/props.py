@@ -11,8 +11,16 @@ from __future__ import annotations
 import json
 
 import bpy
-from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
-                       IntProperty, PointerProperty, StringProperty)
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
 
 CURVE_ITEMS = (
     ("ease_in_out", "Ease In Ease Out", "Slow out of the first clip and slow into the second"),

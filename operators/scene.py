@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import bpy
+
 import numpy as np
 
 from ..painanim import pose, quat
@@ -285,7 +286,8 @@ def write_curves(channelbag, curves, frames: np.ndarray, values: np.ndarray, *, 
     """Write keys for many F-curves at once.
 
     ``curves`` is a list of ``(data_path, index)``, ``values`` one column per curve
-    (``(K, C)`` array, or a list of C arrays ``(K,)``), ``frames (K,)`` the key times; ``groups`` an optional group name per curve.
+    (``(K, C)`` array, or a list of C arrays ``(K,)``), ``frames (K,)`` the key times; ``groups`` an optional
+    group name per curve.
     Keys are LINEAR, written with ``foreach_set`` into curves copied from a LINEAR
     template (Blender 5.0+) or made with ``keyframe_points.add`` (4.5).
     ``handles=False`` skips ``FCurve.update()`` (frames must be increasing): LINEAR keys

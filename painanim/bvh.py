@@ -131,7 +131,7 @@ def read(path, *, report=None) -> Motion:
     return read_channels(path, report=report).to_motion()
 
 
-def read_channels(path, *, report=None) -> "Channels":
+def read_channels(path, *, report=None) -> Channels:
     """Read a BVH file's skeleton and raw channel values (:class:`Channels`); see :func:`read`."""
     with open(path, "rb") as fh:
         data = fh.read()
@@ -143,7 +143,7 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
     return parse_channels(data, path=path, report=report).to_motion()
 
 
-def parse_channels(data, *, path="<bvh>", report=None) -> "Channels":
+def parse_channels(data, *, path="<bvh>", report=None) -> Channels:
     """Parse BVH text (``str`` or ``bytes``) into :class:`Channels`."""
     if isinstance(data, bytes):
         if data[:2] in (b"\xff\xfe", b"\xfe\xff"):

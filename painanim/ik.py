@@ -51,9 +51,8 @@ No function here mutates its inputs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 

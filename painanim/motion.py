@@ -11,7 +11,8 @@ new Motions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace as _dc_replace
+from dataclasses import dataclass, field
+from dataclasses import replace as _dc_replace
 
 import numpy as np
 
@@ -123,12 +124,12 @@ class Skeleton:
         lengths[self.parents < 0] = 0.0
         return lengths
 
-    def copy(self) -> "Skeleton":
+    def copy(self) -> Skeleton:
         return Skeleton(list(self.names), self.parents.copy(), self.offsets.copy(),
                         self.end_sites.copy(), list(self.rot_orders), self.position_channels.copy(),
                         None if self.channel_layout is None else [list(c) for c in self.channel_layout])
 
-    def same_structure(self, other: "Skeleton") -> bool:
+    def same_structure(self, other: Skeleton) -> bool:
         return self.names == other.names and np.array_equal(self.parents, other.parents)
 
 
@@ -200,20 +201,20 @@ class Motion:
         return v
 
     # -- copies --------------------------------------------------------------------------
-    def copy(self) -> "Motion":
+    def copy(self) -> Motion:
         return _dc_replace(self, skeleton=self.skeleton.copy(), translations=self.translations.copy(),
                            rotations=self.rotations.copy(), warnings=list(self.warnings))
 
-    def replace(self, **changes) -> "Motion":
+    def replace(self, **changes) -> Motion:
         """A new Motion with some fields replaced (arrays are not copied)."""
         return _dc_replace(self, **changes)
 
-    def frames(self, start: int, stop: int = None) -> "Motion":
+    def frames(self, start: int, stop: int = None) -> Motion:
         """Frames ``start .. stop-1`` as a new Motion (copies)."""
         sl = slice(start, stop)
         return self.replace(translations=self.translations[sl].copy(), rotations=self.rotations[sl].copy())
 
-    def take(self, indices) -> "Motion":
+    def take(self, indices) -> Motion:
         """The given frame indices, in that order, as a new Motion."""
         idx = np.asarray(indices, dtype=np.int64)
         return self.replace(translations=self.translations[idx], rotations=self.rotations[idx])

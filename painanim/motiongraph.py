@@ -778,7 +778,8 @@ def build_graph(motion: Motion, frames, d_threshold: float = None, *, reference:
                        positions=positions[kept].copy(), fps=motion.fps, reference_frame=reference,
                        reference_posture=positions[reference].copy(),
                        lead_in=lead_in, entry=int(new_index[entry_old]), d_threshold=d_threshold,
-                       min_gap=min_gap, min_back=min_back, kept_frames=N0, candidates=int(num_candidates), seconds=seconds)
+                       min_gap=min_gap, min_back=min_back, kept_frames=N0, candidates=int(num_candidates),
+                       seconds=seconds)
 
 
 # -- random walk ------------------------------------------------------------------------------

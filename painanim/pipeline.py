@@ -296,7 +296,8 @@ def _walk_source(W: Motion, first: int, last: int, num_frames: int, curve: str, 
         prev = srcs[-1]
         srcs[-1] = prev[:len(prev) - k - 1]
         pieces.append(joined)
-        blended = np.column_stack((prev[len(prev) - k - 1:, 0], np.concatenate(([np.nan], np.arange(a + 1 - k, a + 1)))))
+        incoming = np.concatenate(([np.nan], np.arange(a + 1 - k, a + 1)))
+        blended = np.column_stack((prev[len(prev) - k - 1:, 0], incoming))
         srcs.append(np.concatenate((blended, np.column_stack((np.arange(a + 1, b + 1), np.full(b - a, np.nan))))))
         total += b - a
     motion = concat(pieces)
@@ -839,7 +840,7 @@ class _Pops:
         jr = _jumps(pos)
         win = self.win
         out = []
-        for kind, first, length, lo, hi in self.windows(offset + len(pos), transitions):
+        for kind, first, _length, lo, hi in self.windows(offset + len(pos), transitions):
             a, b = lo - offset, hi - offset
             if a < 0:
                 raise ValueError("positions do not cover the transition's window")
@@ -900,7 +901,8 @@ def quality_figures(final: Motion, stages, source_frames, walk: Motion, reaction
     its rest length (joints without position channels).  ``palm_error_max``: largest
     distance from the palm (``ik.palm_point`` of the result) to the target
     (``ik.impact_target``) over held frames (weight 1) where the target is within the
-    arm's reach (``palm_error_contact``: the same with the contact the IK was given).  ``loop_back_to_back_repeats``: windows of
+    arm's reach (``palm_error_contact``: the same with the contact the IK was given).
+    ``loop_back_to_back_repeats``: windows of
     ``REPEAT_WINDOW_SECONDS`` of loop source frames that play twice in a row.
     ``final_walk_error``: largest joint distance between the result and
     ``walk_aligned`` after ``full_return``.  Does not mutate its inputs.

@@ -22,7 +22,8 @@ def sample(motion: Motion, times: np.ndarray) -> Motion:
     w = t - i0
     tr = motion.translations
     trans = tr[i0] * (1.0 - w)[:, None, None] + tr[i1] * w[:, None, None]
-    rot = quat.slerp(motion.rotations[i0], motion.rotations[i1], np.broadcast_to(w[:, None], i0.shape + (motion.rotations.shape[1],)))
+    weight = np.broadcast_to(w[:, None], i0.shape + (motion.rotations.shape[1],))
+    rot = quat.slerp(motion.rotations[i0], motion.rotations[i1], weight)
     # A sample on a source frame is that frame, bit for bit (slerp renormalises).
     rot = np.where((w == 0.0)[:, None, None], motion.rotations[i0], rot)
     return motion.replace(translations=trans, rotations=rot)

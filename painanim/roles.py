@@ -24,7 +24,6 @@ Nothing here mutates its inputs.
 from __future__ import annotations
 
 import copy
-
 import json
 import re
 from dataclasses import dataclass, field
@@ -406,7 +405,7 @@ def _frame_axes(shape: _Shape, pelvis: int, chest: int, feet: list) -> tuple:
     if np.linalg.norm(fwd) < 1e-9:
         # no feet to look at: assume the BVH habit (facing +Z when Y is up, -Y when Z is up)
         ax = int(np.argmax(np.abs(up)))
-        fwd = np.array([0.0, 0.0, 1.0]) if ax == 1 else (np.array([0.0, -1.0, 0.0]) if ax == 2 else np.array([0.0, 0.0, 1.0]))
+        fwd = np.array([0.0, -1.0, 0.0]) if ax == 2 else np.array([0.0, 0.0, 1.0])
         fwd -= up * (fwd @ up)
     fwd /= max(np.linalg.norm(fwd), 1e-12)
     left = np.cross(up, fwd)
@@ -564,10 +563,11 @@ def _detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:
     ``DEF``, then map priority).  If even the best misses more than
     ``MAX_MISSING_FOR_MAP`` core roles and the generic guess finds more, the guess is
     used instead (rig "generic"); otherwise roles the map lacks are filled from the
-    generic guess where that does not clash (listed in ``RoleMap.guessed``).  ``overrides`` maps role -> joint name (or None to clear a
-    role) and wins over everything; a joint name not in the skeleton raises KeyError
-    naming it, an unknown role ValueError.  A joint has at most one role: an override
-    takes the joint away from any other role.  Does not mutate ``skeleton``.
+    generic guess where that does not clash (listed in ``RoleMap.guessed``).  ``overrides``
+    maps role -> joint name (or None to clear a role) and wins over everything; a joint
+    name not in the skeleton raises KeyError naming it, an unknown role ValueError.  A joint
+    has at most one role: an override takes the joint away from any other role.  Does not
+    mutate ``skeleton``.
     """
     best = None
     for m in rig_maps():

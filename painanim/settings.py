@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Optional
 
 CURVE_KINDS = ("linear", "sine", "parabolic", "ease_in_out")
 HANDS = ("right", "left", "auto")
@@ -25,24 +24,24 @@ class PainSettings:
     # -- what was hit -------------------------------------------------------------
     impact_bone: str = "head"
     """Struck bone: a joint name or a role ("head", "chest", "forearm_l", ...)."""
-    impact_point: Optional[tuple] = None
+    impact_point: tuple | None = None
     """Contact point in the struck bone's local frame (motion units); None: the rear
     surface of the head at radius ``head_radius`` (the paper's choice)."""
-    head_radius: Optional[float] = None
+    head_radius: float | None = None
     """Radius of the head (motion units); None: from the head's End Site or 6 % of the
     figure's height."""
     hand: str = "right"
     """Reaching hand: "right" (the paper), "left" or "auto" (the nearer one)."""
 
     # -- which parts of the clips -------------------------------------------------------
-    reaction_range: Optional[tuple] = None
+    reaction_range: tuple | None = None
     """(first, last) frame of the reaction clip to use, at the clip's own frame rate;
     None: from the hit (found automatically: the strongest jolt of the head before the
     stationary stretch) to the end of the clip."""
-    loop_range: Optional[tuple] = None
+    loop_range: tuple | None = None
     """(first, last) reaction-clip frames of the stationary stretch to loop; None: the
     longest stretch where the root barely moves (standing, sitting or lying)."""
-    walk_range: Optional[tuple] = None
+    walk_range: tuple | None = None
     """(first, last) frame of the walk clip to use; None: its longest walking stretch."""
     approach_seconds: float = 1.5
     """Walking before the hit (s)."""
@@ -56,7 +55,7 @@ class PainSettings:
     """Below this pain the lower body starts walking (dimensionless)."""
     theta_upper: float = 0.2
     """Below this pain the upper body returns to the walk and the hand lets go."""
-    stationary_seconds: Optional[float] = None
+    stationary_seconds: float | None = None
     """Length of the hurt loop (s); None: from the end of the impact stage until the
     pain P(t) (t from the hit) falls to ``theta_lower``, at least ``min_loop_seconds``."""
     min_loop_seconds: float = 1.0
@@ -90,15 +89,15 @@ class PainSettings:
     longer where the arm would otherwise move much faster than the body around it."""
     hand_curve: str = "ease_in_out"
     """Curve of the reach and release."""
-    arc: Optional[tuple] = None
+    arc: tuple | None = None
     """lambda (forward, outward, up) of the reach's arc, motion units; None: 8 %, 8 %
     and 5 % of the figure's height."""
 
     # -- the hurt loop (§8) --------------------------------------------------------------
-    loop_delta: Optional[float] = None
+    loop_delta: float | None = None
     """delta: keep postures within this posture distance of the reference (motion
     units summed over joints); None: automatic."""
-    loop_threshold: Optional[float] = None
+    loop_threshold: float | None = None
     """d_threshold for motion-graph transitions (posture distance); None: automatic."""
     loop_blend_frames: int = 6
     """Frames blended at each motion-graph transition (at least ``loop_blend_seconds``
@@ -111,13 +110,13 @@ class PainSettings:
     """Random seed of the motion-graph walk (same seed, same frames)."""
 
     # -- output -----------------------------------------------------------------------
-    fps: Optional[float] = 30.0
+    fps: float | None = 30.0
     """Frame rate of the result (both clips are resampled to it); None: the reaction's."""
     skeleton: str = "reaction"
     """Which clip's skeleton the result uses when they differ ("reaction" or "walk");
     the other clip is retargeted onto it."""
 
-    def validate(self) -> "PainSettings":
+    def validate(self) -> PainSettings:
         """Raise ValueError naming the first bad field; returns self."""
         def bad(name, msg):
             raise ValueError(f"setting {name!r}: {msg}")
@@ -165,7 +164,7 @@ class PainSettings:
         return tuple(f.name for f in dataclasses.fields(cls))
 
     @classmethod
-    def from_dict(cls, data: dict) -> "PainSettings":
+    def from_dict(cls, data: dict) -> PainSettings:
         """Build from plain data (e.g. JSON); unknown keys raise ValueError naming the key."""
         if not isinstance(data, dict):
             raise ValueError("settings must be a JSON object")

@@ -5,6 +5,7 @@ point the bake used, which follows the bone as it moves).
 """
 
 import bpy
+
 import numpy as np
 
 _handle = None

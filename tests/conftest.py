@@ -15,7 +15,6 @@ import tempfile
 from pathlib import Path
 
 import pytest
-
 from clips import MOCAP, REPO, SAMPLES, mocap  # noqa: F401  (test files import these from here)
 
 # Must be set before bpy is first imported anywhere in this process.
@@ -58,6 +57,7 @@ def _raise(exc):
 @pytest.fixture(scope="session")
 def _blender_session():
     import bpy  # first: it puts Blender's script modules (addon_utils) on sys.path
+
     import addon_utils
 
     repo_parent = Path(tempfile.mkdtemp(prefix="painanim_repo_"))

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-
 from clips import read_clip as _read
+
 from painanim import blend, curves, quat, roles, space
 from painanim.motion import Motion, Skeleton, rest_translations
-
 
 
 @pytest.fixture(scope="module")

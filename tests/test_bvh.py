@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from clips import MOCAP, SAMPLES, clip_warnings, read_clip
+
 from painanim import bvh, quat
 from painanim.motion import Motion, Skeleton
 
@@ -713,7 +713,7 @@ def test_write_round_trip_at_and_next_to_gimbal_lock(tmp_path, middle):
     joints = [(n, p, o, c, (0.0, 100.0, 0.0) if e is not None else None) for n, p, o, c, e in joints]
     rows = random_rows(rng, joints, 6)
     col = 0
-    for name, _p, _o, chans, _e in joints:
+    for _name, _p, _o, chans, _e in joints:
         rot_cols = [col + i for i, c in enumerate(chans) if c.endswith("rotation")]
         rows[:, rot_cols[1]] = middle  # the middle angle of this joint's order
         col += len(chans)

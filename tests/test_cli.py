@@ -8,7 +8,6 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import REPO, SAMPLES, mocap
 
 WALK = SAMPLES / "walk_cmu_131_01.bvh"

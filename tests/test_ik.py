@@ -3,10 +3,9 @@ impact target, palm contact, on the Bandai, CMU and assimp skeletons."""
 
 import numpy as np
 import pytest
-
 from clips import read_clip as _read
-from painanim import blend, ik, quat, roles, space
 
+from painanim import blend, ik, quat, roles, space
 
 
 @pytest.fixture(scope="module")
@@ -256,7 +255,8 @@ def test_palm_on_the_back_of_the_head(clips, name):
     goal_step = _steps(res.goal[phases[0] - 1:phases[-1] + 2]).max()
     src_step = _steps(src[phases[0] - 1:phases[-1] + 2, f]).max()
     snap = elbow_step / max(goal_step, src_step)
-    inner = np.degrees(np.arccos(np.clip(np.sum(_unit(pos[:, u] - pos[:, f]) * _unit(palm - pos[:, f]), axis=1), -1, 1)))
+    cos = np.sum(_unit(pos[:, u] - pos[:, f]) * _unit(palm - pos[:, f]), axis=1)
+    inner = np.degrees(np.arccos(np.clip(cos, -1, 1)))
     print(f"{name}: held palm error max {err[held].max() / cm:.2e} cm over {len(held)} frames; "
           f"elbow step / max(goal, source elbow step) {snap:.2f}; largest elbow angle {inner.max():.1f} deg")
     assert snap < 1.5

@@ -9,7 +9,6 @@ Then the same through our operator ``painanim.import_bvh``.
 
 import numpy as np
 import pytest
-
 from conftest import all_bvh_files
 
 from painanim import bvh, quat, space

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from clips import read_clip
 
 from painanim.motion import concat, forward_kinematics, partial_forward_kinematics, reorder_joints

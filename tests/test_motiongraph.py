@@ -11,10 +11,11 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from clips import MOCAP
+from clips import read_clip as _read
 
-from clips import MOCAP, read_clip as _read
-from painanim import quat, resample, space
 from painanim import motiongraph as mg
+from painanim import quat, resample, space
 
 BOXING = MOCAP / "assimp" / "boxing_hit_stagger_fall_getup.bvh"
 CMU = MOCAP / "cmu" / "cmu_131_01_start_walk_stop.bvh"

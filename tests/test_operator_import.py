@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from bvh_fixtures import BAD, GOOD
 from conftest import SAMPLES, mocap
 

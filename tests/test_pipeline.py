@@ -15,10 +15,9 @@ against the motion below).
 
 import numpy as np
 import pytest
-
 from clips import read_clip as _read
-from painanim import ik, resample, retarget, space
-from painanim import pipeline
+
+from painanim import ik, pipeline, resample, retarget, space
 from painanim.settings import PainSettings
 
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from clips import MOCAP
+from clips import read_clip as real
 
-from clips import MOCAP, read_clip as real
 from painanim import quat, resample
 from painanim.motion import Motion, Skeleton
 

@@ -25,11 +25,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from painanim import quat, resample, retarget as rt, roles, space
-from painanim.motion import Skeleton
-
 from test_roles import REAL, real, rigify_like, rolled, unreal_like
+
+from painanim import quat, resample, roles, space
+from painanim import retarget as rt
+from painanim.motion import Skeleton
 
 CMU = "cmu/cmu_131_01_start_walk_stop.bvh"
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
@@ -97,7 +97,9 @@ def measure(source, out, cm_per_unit_source):
         return np.sum((p[:, i["foot_l"]] - centre) * np.cross(up, f), axis=1)
 
     ls, lt = left_offset(sp, si, fs), left_offset(tp, ti, ft)
-    half_w = lambda p, i: 0.5 * np.linalg.norm(p[i["thigh_l"]] - p[i["thigh_r"]])
+    def half_w(p, i):
+        return 0.5 * np.linalg.norm(p[i["thigh_l"]] - p[i["thigh_r"]])
+
     margin = abs(half_w(out.skeleton.rest_positions(), ti) / ratio - half_w(src.skeleton.rest_positions(), si))
     clearly_left = ls > margin + 1.0 / cm_per_unit_source
     return dict(

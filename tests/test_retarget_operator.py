@@ -9,7 +9,6 @@ pose, its own action and its NLA track are untouched.
 
 import numpy as np
 import pytest
-
 from conftest import mocap
 from test_retarget import check
 from test_roles import rigify_like

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from clips import MOCAP  # test_retarget imports real from here
+from clips import read_clip as real
 
-from clips import MOCAP, read_clip as real  # test_retarget imports real from here
 from painanim import quat, roles
 from painanim.motion import Skeleton
 
@@ -549,7 +550,8 @@ def test_body_regions_rigify_face_fingers_helpers():
     lower, hn = _members(skel, reg["lower"]), _members(skel, reg["head_neck"])
     assert {"root", "DEF-spine", "DEF-pelvis.L", "DEF-pelvis.R", "DEF-thigh.L.001", "DEF-toe.R"} <= lower
     assert {"DEF-spine.004", "DEF-spine.005", "DEF-spine.006", "DEF-jaw", "DEF-ear.R"} <= hn
-    assert {"DEF-f_index.02.L", "DEF-thumb.01.L", "DEF-upper_arm.L.001", "DEF-shoulder.L"} <= _members(skel, reg["left_arm"])
+    expected = {"DEF-f_index.02.L", "DEF-thumb.01.L", "DEF-upper_arm.L.001", "DEF-shoulder.L"}
+    assert expected <= _members(skel, reg["left_arm"])
     assert {"DEF-breast.L", "DEF-spine.001", "DEF-spine.003"} <= _members(skel, reg["spine"])
 
 

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from clips import MOCAP, SAMPLES
+from clips import read_clip as real
 
-from clips import MOCAP, SAMPLES, read_clip as real
 from painanim import quat, space
 from painanim.motion import Motion, Skeleton
 

@@ -5,9 +5,7 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import SAMPLES, mocap
-
 
 # ---------------------------------------------------------------------------------
 # helpers

@@ -20,7 +20,6 @@ import time
 from pathlib import Path
 
 import blender_env  # noqa: F401  (sets up the throw-away user dir before bpy)
-
 import numpy as np
 
 REPO = blender_env.REPO
@@ -55,7 +54,8 @@ def best_of(fn, n=3, setup=None):
 def row(name, ours, theirs, target):
     ratio = theirs / ours
     status = "ok" if ratio >= target else "BELOW TARGET"
-    print(f"{name:<48} ours {ours:8.3f} s   blender {theirs:9.3f} s   ratio {ratio:7.1f}x  (target {target}x: {status})")
+    print(f"{name:<48} ours {ours:8.3f} s   blender {theirs:9.3f} s   ratio {ratio:7.1f}x"
+          f"  (target {target}x: {status})")
     return ratio >= target
 
 
@@ -136,6 +136,7 @@ def _import_phases(path: Path) -> str:
 
 def bench_bake() -> bool:
     import bpy
+
     from painanim import bvh, space
 
     scene = blender_env.sub("operators.scene")

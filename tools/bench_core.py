@@ -166,7 +166,10 @@ def bench_scaling() -> bool:
     for n in SIZES:
         motion = _sampled(box, n)
         world = motion.forward_kinematics()
-        times[n], _ = best_of(3, lambda: mg.build_graph(motion, np.arange(n), world=world))
+        def build(motion=motion, n=n, world=world):
+            return mg.build_graph(motion, np.arange(n), world=world)
+
+        times[n], _ = best_of(3, build)
     x = np.log(np.asarray(SIZES, dtype=float))
     y = np.log(np.asarray([times[n] for n in SIZES]))
     exponent = float(np.polyfit(x, y, 1)[0])

@@ -53,7 +53,10 @@ def bench_graph(label: str, make_input, threshold=None) -> dict:
         motion = make_input(n)
         world = motion.forward_kinematics()
         thr = None if threshold is None else threshold(motion)
-        t, graph = best_of(3, lambda: mg.build_graph(motion, np.arange(n), thr, world=world))
+        def build(motion=motion, n=n, thr=thr, world=world):
+            return mg.build_graph(motion, np.arange(n), thr, world=world)
+
+        t, graph = best_of(3, build)
         seconds[n] = t
         s = graph.seconds
         print(f"{n:>7} {t:>8.3f} {s['distances']:>10.3f} {s['threshold']:>10.3f} {s['graph']:>7.3f} "

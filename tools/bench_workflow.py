@@ -18,7 +18,6 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import blender_env  # noqa: E402  (before bpy)
-
 import numpy as np  # noqa: E402
 
 

@@ -35,6 +35,7 @@ def enable() -> str:
     if "module" in _state:
         return MODULE
     import bpy  # first: it puts Blender's script modules (addon_utils) on sys.path
+
     import addon_utils
 
     parent = Path(tempfile.mkdtemp(prefix="painanim_repo_"))
@@ -53,6 +54,7 @@ def disable() -> None:
     if mod is None:
         return
     import bpy
+
     import addon_utils
 
     addon_utils.disable(MODULE, default_set=True)

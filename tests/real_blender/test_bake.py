@@ -12,7 +12,6 @@ import importlib
 
 import numpy as np
 import pytest
-
 from conftest import MODULE, TOL, evaluated_heads, require_operator, sample_files
 
 PREFIX = "PainAnim: "

@@ -12,7 +12,6 @@ import os
 import subprocess
 
 import pytest
-
 from conftest import SAMPLES
 
 WALK = SAMPLES / "walk_cmu_131_01.bvh"
@@ -109,7 +108,8 @@ def test_a_directory_of_walks_on_worker_processes(bpy, tmp_path):
     for name in ("a_walk.bvh", "b_walk.bvh"):
         shutil.copy(WALK, walks / name)
     out = tmp_path / "out"
-    proc = run_cli(bpy, "bake", "--walk", walks, "--reaction", REACTION, "--out", out, "--report", tmp_path / "all.json")
+    proc = run_cli(bpy, "bake", "--walk", walks, "--reaction", REACTION, "--out", out,
+                   "--report", tmp_path / "all.json")
     assert proc.returncode == 0, proc.stderr[-3000:]
     for stem in ("a_walk", "b_walk"):
         arms = _inspect_blend(bpy, out / f"{stem}.blend")

@@ -10,7 +10,6 @@ Bad input is reported as an operator error and leaves the file unchanged.
 
 import numpy as np
 import pytest
-
 from conftest import TOL, evaluated_heads, require_operator, sample_files
 
 FILES = sample_files()
