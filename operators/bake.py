@@ -3,7 +3,7 @@ and the batch command).
 
 Reads the walk and reaction actions back into core Motions on the armature's
 skeleton, runs ``painanim.pipeline.make_it_hurt`` and lays the result out as NLA
-tracks PainAnim owns, through :mod:`.scene`:
+tracks PainAnim owns, through :mod:`.nla`:
 
 * one track per body stage (``PainAnim: approach`` ... ``PainAnim: return``), stacked
   bottom to top in time order, each strip holding its last pose forward so the next
@@ -24,7 +24,7 @@ import numpy as np
 
 from ..painanim import pipeline
 from ..painanim.settings import PainSettings
-from . import scene
+from . import nla, scene
 
 HAND_TRACK = "hand"
 
@@ -49,19 +49,19 @@ def read_clip(ob, action, rig, context):
 
 
 def layers_for(result, output: str = "NLA") -> list:
-    """The :class:`scene.Layer` list for a PainResult."""
+    """The :class:`nla.Layer` list for a PainResult."""
     if output == "FLATTEN":
-        return [scene.Layer("pain", result.motion, 0, result.motion.num_frames - 1)]
+        return [nla.Layer("pain", result.motion, 0, result.motion.num_frames - 1)]
     layers = []
     for name, first, last in result.stages:
         if name in pipeline.BODY_STAGES and last >= first:
-            layers.append(scene.Layer(name, result.base_motion, first, last))
+            layers.append(nla.Layer(name, result.base_motion, first, last))
     hand = [st for st in result.stages if st[0] in pipeline.HAND_STAGES and st[2] >= st[1]]
     if hand and result.hand_joints:
         first = min(st[1] for st in hand)
         last = max(st[2] for st in hand)
-        layers.append(scene.Layer(HAND_TRACK, result.motion, first, last, joints=list(result.hand_joints),
-                                  locations=[], hold=False))
+        layers.append(nla.Layer(HAND_TRACK, result.motion, first, last, joints=list(result.hand_joints),
+                                locations=[], hold=False))
     return layers
 
 
@@ -91,7 +91,7 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     except (ValueError, KeyError) as exc:
         raise BakeError(str(exc)) from exc
     t1 = time.perf_counter()
-    scene.write_layers(ob, rig, layers_for(result, output), frame_start=frame_start)
+    nla.write_layers(ob, rig, layers_for(result, output), frame_start=frame_start)
     t2 = time.perf_counter()
     result.report["seconds"]["bake_write"] = t2 - t1
     result.report["seconds"]["bake_total"] = t2 - t0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import bake, props, scene
+from . import bake, nla, props, scene
 
 REGION_ITEMS = (
     ("right_arm", "Right Arm", "Clavicle to fingertips of the right arm"),
@@ -85,14 +85,14 @@ class PAINANIM_OT_clear_pain(bpy.types.Operator):
     def poll(cls, context):
         if not _poll_armature(cls, context):
             return False
-        if not scene.owned_tracks(context.active_object):
+        if not nla.owned_tracks(context.active_object):
             cls.poll_message_set("Nothing baked by PainAnim on this armature")
             return False
         return True
 
     def execute(self, context):
         ob = _armature(context)
-        counts = scene.clear_owned(ob)
+        counts = nla.clear_owned(ob)
         ob.painanim.stages.clear()
         ob.painanim.last_report = ""
         self.report({"INFO"}, f"Removed {counts['tracks']} PainAnim tracks and {counts['actions']} actions")

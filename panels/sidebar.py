@@ -7,7 +7,7 @@ UI only: it draws ``Object.painanim`` and calls operators; the work happens in
 
 import bpy
 
-from ..operators.scene import TRACK_PREFIX
+from ..operators.nla import TRACK_PREFIX
 
 
 def _settings(context):

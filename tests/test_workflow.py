@@ -102,9 +102,9 @@ def test_load_samples_gives_two_actions_on_one_rig(bl):
 
 def test_bake_lays_out_one_owned_track_per_stage(bl, baked):
     ob, _ = baked
-    scene = bl.sub("operators.scene")
+    nla = bl.sub("operators.nla")
     ad = ob.animation_data
-    ours = scene.owned_tracks(ob)
+    ours = nla.owned_tracks(ob)
     names = [t.name for t in ours]
     for stage in ("approach", "impact", "hurt_loop", "recovery", "lower_return", "return", "hand"):
         assert f"PainAnim: {stage}" in names
@@ -187,7 +187,7 @@ def test_flatten_bakes_one_action(bl):
     bpy = bl.bpy
     ob.painanim.output_mode = "FLATTEN"
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
-    ours = bl.sub("operators.scene").owned_tracks(ob)
+    ours = bl.sub("operators.nla").owned_tracks(ob)
     assert [t.name for t in ours] == ["PainAnim: pain"]
 
 
@@ -230,7 +230,7 @@ def test_bake_failure_changes_nothing(bl):
     with pytest.raises(RuntimeError, match="loop"):
         bpy.ops.painanim.bake_pain()
     _same_state(before, _user_state(bpy, ob))
-    assert not bl.sub("operators.scene").owned_tracks(ob)
+    assert not bl.sub("operators.nla").owned_tracks(ob)
 
 
 # ---------------------------------------------------------------------------------

@@ -75,6 +75,7 @@ def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:
     import bpy
 
     scene_mod = blender_env.sub("operators.scene")
+    nla = blender_env.sub("operators.nla")
     bake = blender_env.sub("operators.bake")
     ik = blender_env.sub("painanim.ik")
     ob = _fresh_samples()
@@ -96,8 +97,8 @@ def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:
     # Ours: the IK on the whole timeline, then writing the hand track.
     def ours():
         r = ik.reach_hand(base, reach.target, reach.weight, hand=reach.side, bump=reach.bump)
-        layer = scene_mod.Layer("hand", r.motion, f0 - 1, f1 - 1, joints=list(result.hand_joints),
-                                locations=[], hold=False)
+        layer = nla.Layer("hand", r.motion, f0 - 1, f1 - 1, joints=list(result.hand_joints),
+                          locations=[], hold=False)
         act, _ = scene_mod.write_motion(ob, layer.motion.frames(layer.first, layer.last + 1), rig,
                                         action_name="bench hand", frame_start=f0, rotation_mode="KEEP",
                                         assign=False, joints=layer.joints, locations=[])
