@@ -17,10 +17,7 @@ evaluated pose is ``make_it_hurt(...).motion``.  ``output="FLATTEN"`` bakes a si
 
 from __future__ import annotations
 
-import json
 import time
-
-import numpy as np
 
 from ..painanim import pipeline
 from ..painanim.settings import PainSettings
@@ -93,8 +90,8 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     t1 = time.perf_counter()
     nla.write_layers(ob, rig, layers_for(result, output), frame_start=frame_start)
     t2 = time.perf_counter()
-    result.report["seconds"]["bake_write"] = t2 - t1
-    result.report["seconds"]["bake_total"] = t2 - t0
+    result.report.seconds["bake_write"] = t2 - t1
+    result.report.seconds["bake_total"] = t2 - t0
     _store(ob, result, frame_start)
     sc = context.scene
     last = frame_start + result.motion.num_frames - 1
@@ -104,7 +101,7 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
         sc.frame_end = last
     rep = result.report
     report({"INFO"}, f"Baked {len(result.stages)} stages, {result.motion.num_frames:,} frames on {ob.name} "
-                     f"(palm error {rep['palm_error_max'] * 100:.2f} cm, worst pop {rep['worst_pop_ratio']:.2f}x, "
+                     f"(palm error {rep.palm_error_max * 100:.2f} cm, worst pop {rep.worst_pop_ratio:.2f}x, "
                      f"{t2 - t0:.2f} s)")
     return result
 
@@ -120,32 +117,20 @@ def _store(ob, result, frame_start: int) -> None:
             ("use_walk_range", "walk_start", "walk_end", "walk_range", props.walk_action),
             ("use_reaction_range", "reaction_start", "reaction_end", "reaction_range", props.reaction_action),
             ("use_loop_range", "loop_start", "loop_end", "loop_range", props.reaction_action)):
-        if not getattr(props, flag) and rep.get(key) is not None and action is not None:
+        chosen = getattr(rep, key)
+        if not getattr(props, flag) and chosen is not None and action is not None:
             f0 = int(round(action.frame_range[0]))
-            setattr(props, first, f0 + int(rep[key][0]))
-            setattr(props, last, f0 + int(rep[key][1]))
+            setattr(props, first, f0 + int(chosen[0]))
+            setattr(props, last, f0 + int(chosen[1]))
     props.stages.clear()
     for name, first, last in result.stages:
         item = props.stages.add()
         item.name = name
         item.frame_start = frame_start + first
         item.frame_end = frame_start + last
-    props.last_report = json.dumps(_jsonable(result.report))
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return float(x)
-    if isinstance(x, (np.integer, int)) and not isinstance(x, bool):
-        return int(x)
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    return x
+    props.last_report = result.report.to_json()
 
 
 def report_json(result) -> dict:
-    return _jsonable(result.report)
+    """The result's report as JSON data."""
+    return result.report.to_dict()

@@ -160,7 +160,7 @@ def sheet_frames(result, frame_start=1, per_stage=2):
     from ..painanim import pipeline
 
     frames, labels = [], []
-    fps = result.report.get("fps", 30.0)
+    fps = result.report.fps
     for name, first, last in result.stages:
         if name not in pipeline.BODY_STAGES or last < first:
             continue

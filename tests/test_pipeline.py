@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from clips import read_clip as _read
 
-from painanim import ik, pipeline, resample, retarget, space
+from painanim import blend, ik, pipeline, resample, retarget, space
 from painanim.settings import PainSettings
 
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
@@ -91,7 +91,7 @@ def _source_ref(jumps, frames, win):
 
 def _arm_joints(run):
     sk = run.result.motion.skeleton
-    side = run.result.report["hand"]
+    side = run.result.report.hand
     return set(sk.descendants(ik.arm_joints(sk, side)[0]))
 
 
@@ -111,7 +111,7 @@ def _loop_source_frames(run):
     _, first, last = run.stage("hurt_loop")
     sk = run.result.motion.skeleton
     joints = [j for j in range(1, len(sk)) if j not in _arm_joints(run)]
-    lo, hi = run.result.report["loop_range"]
+    lo, hi = run.result.report.loop_range
     return _match_source(run, np.arange(first, last + 1), np.arange(lo, hi + 1), joints)
 
 
@@ -196,7 +196,7 @@ def test_stages_follow_the_script(runs, key):
     assert r.stage("impact")[1] <= reach[1] and hold[1] == reach[2] + 1 and release[1] == hold[2] + 1
     assert release[1] == r.stage("return")[1] and release[2] < F - 1
     assert [s[1] for s in r.stages] == sorted(s[1] for s in r.stages)
-    assert r.report["stages"] == [list(s) for s in r.stages]
+    assert r.report.stages == [list(s) for s in r.stages]
     assert r.motion.fps == FPS and r.motion.skeleton.names == runs[key].R.skeleton.names
 
 
@@ -236,12 +236,12 @@ def test_no_transition_pops(runs, key):
     for name, first, jump, ref in rows:
         assert ref > 0 and jump <= POP_LIMIT * ref, f"{name} at frame {first}: jump {jump:.2f} vs {ref:.2f}"
     rep = run.result.report
-    assert rep["worst_pop_ratio"] == pytest.approx(worst, rel=1e-6)
-    assert len(rep["transitions"]) == len(rows)
+    assert rep.worst_pop_ratio == pytest.approx(worst, rel=1e-6)
+    assert len(rep.transitions) == len(rows)
     # Around every frame too, not only the transitions: no elbow swinging round mid-hold.
     every = _every_frame(run)
     assert every.max() <= POP_LIMIT, f"frame {int(np.argmax(every))}: {every.max():.2f}"
-    assert rep["worst_frame_ratio"] == pytest.approx(every.max(), rel=1e-6)
+    assert rep.worst_frame_ratio == pytest.approx(every.max(), rel=1e-6)
 
 
 @pytest.mark.parametrize("key", RUN_KEYS)
@@ -252,12 +252,12 @@ def test_bone_lengths_are_the_rest_lengths(runs, key):
     lengths = np.linalg.norm(run.pos[:, j] - run.pos[:, sk.parents[j]], axis=-1)
     err = np.abs(lengths - np.linalg.norm(sk.offsets[j], axis=-1)).max()
     assert err < 1e-9 * run.result.motion.figure_height()
-    assert run.result.report["bone_length_error"] == pytest.approx(err, abs=1e-9 * run.result.motion.figure_height())
+    assert run.result.report.bone_length_error == pytest.approx(err, abs=1e-9 * run.result.motion.figure_height())
 
 
 def _palm_errors(run, bone="head", point=None):
     m = run.result.motion
-    side = run.result.report["hand"]
+    side = run.result.report.hand
     world = m.forward_kinematics()
     point = ik.default_impact_point(m) if point is None else np.asarray(point, dtype=float)
     target = ik.impact_target(m, bone, point, world)
@@ -278,8 +278,8 @@ def test_palm_on_the_target_while_held(runs, key):
     ok = held[reachable[held]]
     assert len(ok) > 0.9 * len(held)
     assert err[ok].max() < 1.0 * run.cm
-    assert run.result.report["palm_error_max"] < 1.0 * run.cm
-    assert abs(run.result.report["palm_error_max"] - err[ok].max()) < 0.01 * run.cm
+    assert run.result.report.palm_error_max < 1.0 * run.cm
+    assert abs(run.result.report.palm_error_max - err[ok].max()) < 0.01 * run.cm
     # Before the reach and after the release the hand is its own.
     assert err[: run.stage("hand_reach")[1]].min() > 3.0 * run.cm
     assert err[run.stage("hand_release")[2] + 1:].min() > 3.0 * run.cm
@@ -303,7 +303,7 @@ def test_hurt_loop_is_the_loop_and_not_a_plain_repetition(runs, key):
     lf = np.asarray(r.loop_frames)
     w = int(FPS)
     repeats = sum(np.array_equal(lf[t:t + w], lf[t + w:t + 2 * w]) for t in range(len(lf) - 2 * w + 1))
-    assert repeats == 0 and r.report["loop_back_to_back_repeats"] == 0
+    assert repeats == 0 and r.report.loop_back_to_back_repeats == 0
     # On the motion itself: no second of it is the next second again.
     _, first, last = run.stage("hurt_loop")
     p = run.pos[first:last + 1]
@@ -318,14 +318,14 @@ def test_after_the_full_return_the_motion_is_the_aligned_walk(runs, key):
     run = runs[key]
     r = run.result
     lr = run.stage("lower_return")[1]
-    done = r.report["full_return_frame"]
+    done = r.report.full_return_frame
     assert done == r.stage("hand_release")[2] + 1 or done == r.stage("return")[1] + round(FPS)
     walk = r.walk_aligned.world_positions()
     n = r.motion.num_frames - done
     assert n >= round(PainSettings().final_walk_seconds * FPS)
     err = np.abs(run.pos[done:] - walk[done - lr: done - lr + n]).max()
     assert err < 1e-9 * r.motion.figure_height()
-    assert r.report["final_walk_error"] < 1e-9 * r.motion.figure_height()
+    assert r.report.final_walk_error < 1e-9 * r.motion.figure_height()
     # ... and the aligned walk is the walk: its plain frames are the clip's frames.
     src = r.extras["source_frames"][done:, 0]
     plain = np.isnan(r.extras["source_frames"][done:, 1])
@@ -342,7 +342,7 @@ def test_lower_body_follows_the_loop_until_theta_lower(runs, key):
     run = runs[key]
     r = run.result
     sk = r.motion.skeleton
-    lower = [j for j in range(1, len(sk)) if pipeline._blend.region_weights(sk, "lower")[j] == 1.0]
+    lower = [j for j in range(1, len(sk)) if blend.region_weights(sk, "lower")[j] == 1.0]
     _, first, last = run.stage("hurt_loop")
     lf = np.asarray(r.loop_frames)
     seen = _loop_source_frames(run)
@@ -406,8 +406,8 @@ def test_pain_thresholds_set_the_stage_lengths(clips, runs):
         # ... the upper body returns when it reaches theta_upper.
         lr = run.stage("lower_return")[1]
         assert run.stage("lower_return")[2] == max(hit + round(t_upper * FPS), lr + round(FPS)) - 1
-        assert run.result.report["pain"]["t_lower"] == pytest.approx(t_lower)
-        assert run.result.report["pain"]["t_upper"] == pytest.approx(t_upper)
+        assert run.result.report.pain.t_lower == pytest.approx(t_lower)
+        assert run.result.report.pain.t_upper == pytest.approx(t_upper)
     # Short pain: the minimum lengths hold.
     run = _run(clips, pain_decay=2.0)
     assert run.stage("hurt_loop")[2] - run.stage("hurt_loop")[1] + 1 == round(s.min_loop_seconds * FPS)
@@ -429,14 +429,14 @@ def test_hit_and_loop_found_on_the_boxing_clip(runs):
     for key in RUN_KEYS:
         rep = runs[key].result.report
         # The hit at about 20 s (detected: 19.83 s, frame 1983 of the 100 fps file).
-        assert 19.5 <= rep["hit_seconds"] <= 20.3, rep["hit_seconds"]
-        assert rep["hit_source_frame"] == round(rep["hit_seconds"] * 100)
-        first, last = rep["loop_range"]
+        assert 19.5 <= rep.hit_seconds <= 20.3, rep.hit_seconds
+        assert rep.hit_source_frame == round(rep.hit_seconds * 100)
+        first, last = rep.loop_range
         # The seated stretch, about 24.5 s to 27.8 s.
         assert abs(first / FPS - 24.5) < 0.3 and abs(last / FPS - 27.8) < 0.3, (first / FPS, last / FPS)
     run = runs["cmu", "file"]
-    print(f"hit: frame {run.result.report['hit_source_frame']} of the boxing file "
-          f"({run.result.report['hit_seconds']:.2f} s); loop {run.result.report['loop_range']} at 30 fps")
+    print(f"hit: frame {run.result.report.hit_source_frame} of the boxing file "
+          f"({run.result.report.hit_seconds:.2f} s); loop {run.result.report.loop_range} at 30 fps")
 
 
 def test_the_defaults_tell_the_story(runs):
@@ -485,7 +485,7 @@ def test_same_seed_same_frames_other_seed_other_loop(clips, runs):
     assert a.stages == b.stages
     c = _run(clips, seed=7).result
     assert not np.array_equal(a.loop_frames, c.loop_frames)
-    assert a.report["loop"]["frames_sha1"] != c.report["loop"]["frames_sha1"]
+    assert a.report.loop.frames_sha1 != c.report.loop.frames_sha1
     _, first, last = a.stage("hurt_loop")
     assert np.abs(a.motion.rotations[first:last + 1] - c.motion.rotations[first:last + 1]).max() > 1e-3
 
@@ -499,7 +499,7 @@ def test_impact_bone_as_role_or_name(clips, runs):
     np.testing.assert_allclose(runs_chest[0].result.motion.rotations, runs_chest[1].result.motion.rotations,
                                atol=1e-12)
     run = runs_chest[0]
-    assert run.result.report["impact_bone"] == "Chest"
+    assert run.result.report.impact_bone == "Chest"
     err, reachable = _palm_errors(run, "Chest", point)
     _, h0, h1 = run.stage("hand_hold")
     held = np.arange(h0, h1 + 1)
@@ -525,9 +525,9 @@ def _held_elbow_step_ratio(run, elbow, window=6):
 def test_left_and_auto_hand(clips, runs):
     right = runs["cmu", "file"].result
     left = _run(clips, hand="left")
-    assert left.result.report["hand"] == "left"
+    assert left.result.report.hand == "left"
     sk = left.result.motion.skeleton
-    assert set(left.result.report["hand_joints"]) <= {sk.names[j] for j in sk.descendants(sk.index("LeftShoulder"))}
+    assert set(left.result.report.hand_joints) <= {sk.names[j] for j in sk.descendants(sk.index("LeftShoulder"))}
     np.testing.assert_array_equal(left.result.motion.rotations[:, sk.index("RightShoulder")],
                                   left.result.base_motion.rotations[:, sk.index("RightShoulder")])
     err, reachable = _palm_errors(left)
@@ -540,7 +540,7 @@ def test_left_and_auto_hand(clips, runs):
     for run, elbow in ((left, "LeftElbow"), (runs["cmu", "file"], "RightElbow")):
         assert _held_elbow_step_ratio(run, elbow) <= 1.5, elbow
     auto = _run(clips, hand="auto")
-    side = auto.result.report["hand"]
+    side = auto.result.report.hand
     assert side in ("left", "right")
     # "auto" takes the hand nearer the target when the reach starts.
     base = auto.result.base_motion
@@ -559,11 +559,11 @@ def test_explicit_reaction_and_loop_ranges(clips):
     # Frames of the 100 fps file: from just before the hit, a loop late in the seated stretch.
     run = _run(clips, reaction_range=(1950, 3060), loop_range=(2550, 2760))
     rep = run.result.report
-    assert rep["reaction_range"] == [585, 918] and rep["loop_range"] == [765, 828]
+    assert rep.reaction_range == [585, 918] and rep.loop_range == [765, 828]
     r = run.result
     hit = run.stage("impact")[1]
     t_b = round(PainSettings().blend_seconds * FPS)
-    ref = rep["loop_reference_frame"]
+    ref = rep.loop_reference_frame
     assert run.stage("impact")[2] - hit + 1 == ref - 585
     assert r.loop_frames[0] == ref and np.all((r.loop_frames >= 765) & (r.loop_frames <= 828))
     # After the blend the impact shows the reaction from the given first frame.
@@ -577,18 +577,18 @@ def test_explicit_reaction_and_loop_ranges(clips):
     assert max(j / ref for *_, j, ref in _pops(run)) <= POP_LIMIT
     # A loop range alone: the hit is still found.
     rep2 = _run(clips, loop_range=(2450, 2780)).result.report
-    assert rep2["loop_range"] == [735, 834] and 19.5 <= rep2["hit_seconds"] <= 20.3
+    assert rep2.loop_range == [735, 834] and 19.5 <= rep2.hit_seconds <= 20.3
 
 
 def test_explicit_walk_range_and_a_reaction_that_ends_seated(clips):
     # The CMU walk from 4 s to 6 s (120 fps file frames); the reaction cut at 27.8 s.
     run = _run(clips, walk_range=(480, 720), reaction_range=(1950, 2780))
     r = run.result
-    assert r.report["walk_range"] == [120, 180] and r.report["reaction_range"] == [585, 834]
+    assert r.report.walk_range == [120, 180] and r.report.reaction_range == [585, 834]
     src = r.extras["source_frames"]
     assert src[0, pipeline.WALK_A] == 120
     # The walk needed after the return is longer than 2 s: the gait cycle loops.
-    a, b = r.report["walk_cycle"]
+    a, b = r.report.walk_cycle
     assert 120 <= a < b <= 180 and b - a >= round(0.8 * FPS)
     assert np.isfinite(src[:, pipeline.WALK_B]).any()
     # The recovery ends with the reaction range, seated: the return starts from there.
@@ -656,8 +656,8 @@ def test_blender_space_gives_the_same_timeline(runs):
         np.testing.assert_array_equal(a.result.loop_frames, b.result.loop_frames)
         p = 0.01 * a.pos @ rot.T
         assert np.abs(p - b.pos).max() < 1e-6  # metres
-        assert b.result.report["worst_pop_ratio"] == pytest.approx(a.result.report["worst_pop_ratio"], rel=1e-4)
-        assert b.result.report["palm_error_max"] < 0.01
+        assert b.result.report.worst_pop_ratio == pytest.approx(a.result.report.worst_pop_ratio, rel=1e-4)
+        assert b.result.report.palm_error_max < 0.01
 
 
 def test_on_the_walks_skeleton_and_at_the_reactions_rate(clips):
@@ -665,14 +665,14 @@ def test_on_the_walks_skeleton_and_at_the_reactions_rate(clips):
     walk, box = clips["cmu"], clips["boxing"]
     r = pipeline.make_it_hurt(walk, box, PainSettings(skeleton="walk"))
     assert r.motion.skeleton.names == walk.skeleton.names and len(r.motion.skeleton) == 31
-    assert r.report["worst_pop_ratio"] <= POP_LIMIT and r.report["bone_length_error"] < 1e-9
+    assert r.report.worst_pop_ratio <= POP_LIMIT and r.report.bone_length_error < 1e-9
     cm = 1.0 / 5.644  # CMU units are about 5.6 cm
-    assert r.report["palm_error_max"] < 1.0 * cm and 19.5 <= r.report["hit_seconds"] <= 20.3
+    assert r.report.palm_error_max < 1.0 * cm and 19.5 <= r.report.hit_seconds <= 20.3
     # At the reaction's own 100 fps: transitions blend over at least 0.2 s, not 6 frames.
     r = pipeline.make_it_hurt(walk, box, PainSettings(fps=None))
-    assert r.motion.fps == 100.0 and r.report["worst_pop_ratio"] <= POP_LIMIT
+    assert r.motion.fps == 100.0 and r.report.worst_pop_ratio <= POP_LIMIT
     assert r.extras["loop_report"].blend_frames == 20
-    assert r.stage("approach")[2] == 149 and r.report["palm_error_max"] < 1.0
+    assert r.stage("approach")[2] == 149 and r.report.palm_error_max < 1.0
 
 
 def test_clips_in_different_spaces_are_refused(clips):

@@ -8,7 +8,7 @@ root).  Everything printed is measured in this run, on this machine:
      (``settings.skeleton = "walk"``), ``stationary_seconds`` chosen (by trial runs,
      not timed) so that the result has exactly 2,400 frames.  The call itself is timed
      (best of 3: other work on the machine only adds time), retargeting included, and
-     the breakdown of ``result.report["seconds"]`` printed.  Target: < 1 s.
+     the breakdown of ``result.report.seconds`` printed.  Target: < 1 s.
   2. The hurt loop's motion graph (``motiongraph.build_graph`` + ``random_walk``) on
      5,000 frames: the boxing clip sampled at 5,000 evenly spaced times (real motion,
      no two frames alike), every frame a node, default threshold, and a walk as long
@@ -107,14 +107,14 @@ def bench_pipeline() -> bool:
     print(f"make_it_hurt: {m.num_frames:,} frames x {len(m.skeleton)} joints at {m.fps:g} fps "
           f"(CMU skeleton, boxing retargeted onto it, stationary_seconds {s.stationary_seconds:.3f}): "
           f"{dt:.3f} s (target < {PIPELINE_TARGET_S:g} s: {'ok' if dt < PIPELINE_TARGET_S else 'MISSED'})")
-    secs = rep["seconds"]
+    secs = rep.seconds
     print("  " + ", ".join(f"{k} {v:.3f}" for k, v in secs.items()))
     stages = ", ".join(f"{n} {(b - a + 1) / m.fps:.1f} s" for n, a, b in result.stages if n in pipeline.BODY_STAGES)
     print(f"  stages: {stages}")
-    print(f"  worst pop {rep['worst_pop_ratio']:.2f}x (limit {rep['pop_limit']:g}), palm error "
-          f"{rep['palm_error_max']:.3g} units, bone length error {rep['bone_length_error']:.1e}, "
-          f"loop repeats {rep['loop_back_to_back_repeats']}, final walk error {rep['final_walk_error']:.1e}; "
-          f"loop graph {rep['loop']['nodes']} nodes, {rep['loop']['transitions_used']} transitions used")
+    print(f"  worst pop {rep.worst_pop_ratio:.2f}x (limit {rep.pop_limit:g}), palm error "
+          f"{rep.palm_error_max:.3g} units, bone length error {rep.bone_length_error:.1e}, "
+          f"loop repeats {rep.loop_back_to_back_repeats}, final walk error {rep.final_walk_error:.1e}; "
+          f"loop graph {rep.loop.nodes} nodes, {rep.loop.transitions_used} transitions used")
     return ok
 
 

@@ -1,0 +1,81 @@
+"""What every stage reads (:class:`Context`) and what each returns (:class:`StagePart`).
+
+A stage is a function ``build(ctx, ...) -> <its result>`` in a module of its own; its
+result holds a :class:`StagePart` (its name, frames and source frames) and whatever a
+later stage needs from it, as named fields.  Nothing is mutated after it is made.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from .. import resample, retarget
+from ..motion import Motion
+from ..settings import PainSettings
+from .ranges import Ranges, choose_ranges
+from .schedule import Schedule
+from .sources import SourceFrames
+
+
+@dataclass(frozen=True)
+class Context:
+    """The prepared clips (one skeleton, one space, the output rate), the settings, the
+    chosen ranges and the frame schedule."""
+
+    settings: PainSettings
+    fps: float
+    walk: Motion                 # the walk clip, prepared
+    reaction: Motion             # the reaction clip, prepared (unaligned)
+    reaction_world: tuple        # reaction.forward_kinematics()
+    reaction_source_fps: float   # the reaction clip's own rate (for the report)
+    ranges: Ranges
+    schedule: Schedule
+
+
+class Stage(NamedTuple):
+    """A stage of the timeline: result frames ``first .. last``, inclusive (``last =
+    first - 1`` for an empty stage)."""
+
+    name: str
+    first: int
+    last: int
+
+
+@dataclass(frozen=True)
+class StagePart:
+    """One body stage's frames: ``motion`` (None when the stage is empty) and where each
+    frame comes from."""
+
+    name: str
+    motion: Motion | None
+    sources: SourceFrames
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.sources)
+
+
+def same_space(walk: Motion, reaction: Motion, settings: PainSettings) -> tuple:
+    """``(walk, reaction, fps)``: both clips on one skeleton, in one space, at the output
+    frame rate.  Raises ValueError when their spaces differ."""
+    if walk.up != reaction.up or walk.unit != reaction.unit:
+        raise ValueError(f"the clips are in different spaces (walk {walk.up} up, {walk.unit}; reaction "
+                         f"{reaction.up} up, {reaction.unit}); convert both (e.g. space.to_blender) first")
+    if not walk.skeleton.same_structure(reaction.skeleton):
+        if settings.skeleton == "reaction":
+            walk = retarget.retarget(walk, reaction.skeleton)
+        else:
+            reaction = retarget.retarget(reaction, walk.skeleton)
+    fps = settings.fps or reaction.fps
+    return resample.resample(walk, fps), resample.resample(reaction, fps), float(fps)
+
+
+def prepare(walk: Motion, reaction: Motion, settings: PainSettings, prepared: tuple) -> Context:
+    """The :class:`Context` of the source clips ``walk`` and ``reaction`` (their frame
+    rates index the settings' ranges) given ``prepared = same_space(...)``."""
+    W, R, fps = prepared
+    world = R.forward_kinematics()
+    ranges = choose_ranges(W, R, settings, fps, walk_fps=walk.fps, reaction_fps=reaction.fps, reaction_world=world)
+    return Context(settings=settings, fps=fps, walk=W, reaction=R, reaction_world=world,
+                   reaction_source_fps=reaction.fps, ranges=ranges, schedule=Schedule.from_settings(settings, fps))

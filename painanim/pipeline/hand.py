@@ -1,0 +1,263 @@
+"""The hand stages ``hand_reach``, ``hand_hold``, ``hand_release`` (docs/design.md §4, §9).
+
+The palm goes to the impact point after the hit, holds it through lower_return and lets
+go when the upper body returns.  ``HAND_OPTIONS`` (swivel, path) of ``ik.reach_hand`` are
+tried in turn: the default carries the source elbow's swivel to the goal on a path about
+the shoulder, which suits a hanging arm; from a raised (guarding) arm that path can swing
+the elbow round in a frame, which the paper's straight path does not; the source elbow as
+the pole comes last, since its plane turns over whenever the goal crosses the upper arm's
+line, mid-hold too.  ``t_hand`` is the shortest a reach or release takes: where one pops
+(its arm's pop ratio above ``HAND_POP_LIMIT``) it is lengthened in proportion to the
+excess.  Of the options tried (no pop first), the first whose arm never steps more than
+``ARM_STEP_LIMIT`` times the body's nearby steps from the reach to the release is kept,
+else the one that fails least.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import blend as _blend
+from .. import ik
+from ..motion import Motion
+from ..settings import PainSettings
+from .quality import Pops, transition_list
+
+HAND_OPTIONS = (("carry", "polar"), ("carry", "linear"), ("pole", "linear"), ("pole", "polar"))
+HAND_POP_LIMIT = 1.25   # pop ratio the reach and the release aim at (POP_LIMIT with a margin)
+ARM_STEP_LIMIT = 1.5    # the arm's step over the body's nearby steps, anywhere from reach to release
+HAND_MAX_SECONDS = 1.5  # a reach or release is lengthened to at most this (or 3 t_hand)
+CONTACT_ROUNDS = 3      # rounds of the palm-contact fixed point (it converges ~30x per round)
+
+
+@dataclass(frozen=True)
+class HandPlan:
+    """When the hand moves: the reach starts on ``reach_start`` and takes ``t_reach``
+    frames, the release starts on ``release_at`` and takes ``t_release`` frames, or up to
+    ``max_release`` where it must be slower."""
+
+    reach_start: int
+    t_reach: int
+    release_at: int
+    t_release: int
+    max_release: int
+
+
+@dataclass(frozen=True)
+class Hand:
+    reach: object        # ik.HandReach
+    profile: object      # ik.ReachProfile actually used
+    options: dict        # swivel, path, reach/release frames, pop ratios, arm swing ratio
+    bone: int            # the struck joint
+    point: np.ndarray    # the impact point in its local frame
+    contact: np.ndarray  # the palm point put on the target
+    side: str
+
+
+class ArmWindows:
+    """For a hand profile, the transitions whose pop windows meet the reach and the
+    release (the body stages' transitions with the hand's own), and the frames covered."""
+
+    def __init__(self, body_stages, loop_frames, loop_first: int, sources, settings: PainSettings, fps: float,
+                 pops: Pops, num_frames: int):
+        self.body_stages, self.loop_frames, self.loop_first = list(body_stages), loop_frames, loop_first
+        self.sources, self.settings, self.fps, self.pops, self.num_frames = sources, settings, fps, pops, num_frames
+
+    def around(self, profile) -> list:
+        """``[(lo, hi, rows)]`` for the reach and for the release."""
+        st = self.body_stages + [("hand_reach", profile.reach[0], profile.reach[1] - 1),
+                                 ("hand_hold", profile.hold[0], profile.hold[1] - 1),
+                                 ("hand_release", profile.release[0], profile.release[1] - 1)]
+        trans = transition_list(st, self.loop_frames, self.loop_first, self.sources, self.settings, self.fps)
+        rows = self.pops.windows(self.num_frames, trans)
+        out = []
+        for first, stop in (profile.reach, profile.release):
+            mine = [row for row in rows if row[3] < stop and row[4] >= first]
+            if not mine:
+                out.append((first, first, []))
+                continue
+            out.append((min(r[3] for r in mine), max(r[4] for r in mine) + 1, mine))
+        return out
+
+
+def impact_joint(skeleton, bone: str) -> int:
+    """The joint ``settings.impact_bone`` names (a joint name or a bone role)."""
+    if bone in skeleton.names:
+        return skeleton.index(bone)
+    try:
+        j = _blend.role_index(skeleton, bone)
+    except ValueError:
+        j = None
+    if j is None:
+        raise ValueError(f"setting 'impact_bone': {bone!r} is neither a joint name nor a bone role found on "
+                         f"this skeleton ({', '.join(skeleton.names[:6])}, ...)")
+    return j
+
+
+class _Search:
+    """The reach of one side onto one target, tried with each option (see module doc)."""
+
+    def __init__(self, base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops,
+                 target, side, contact, rolemap):
+        self.base, self.s, self.plan, self.windows, self.pops = base, s, plan, windows, pops
+        self.target, self.side, self.contact, self.rolemap = target, side, contact, rolemap
+        self.arc = "auto" if s.arc is None else tuple(s.arc)
+        sk = base.skeleton
+        self.arm = sk.descendants(ik.arm_joints(sk, side, rolemap)[0])
+        self.cap = max(3 * plan.t_reach, 3 * plan.t_release, int(round(HAND_MAX_SECONDS * base.fps)))
+        self.frame_reference = pops.frame_reference()
+
+    def profile(self, t_in: int, t_out: int):
+        p = self.plan
+        return ik.reach_profile(self.base.num_frames, p.reach_start, t_in, hold_until=p.release_at,
+                                t_release=t_out, curve=self.s.hand_curve)
+
+    def solve(self, profile, swivel, path):
+        return ik.reach_hand(self.base, self.target, profile, self.side, arc=self.arc, contact=self.contact,
+                             rolemap=self.rolemap, swivel=swivel, path=path)
+
+    def pop_ratios(self, profile, motion=None, swivel=None, path=None) -> list:
+        """Worst pop ratio of the arm's joints around the reach and around the release
+        (the rest of the body is the stages' business): of ``motion``, or of the two
+        parts solved alone with ``swivel`` and ``path``."""
+        out = []
+        for lo, hi, rows in self.windows.around(profile):
+            if not rows:
+                out.append(0.0)
+                continue
+            if motion is None:
+                sl = slice(lo, hi)
+                part = ik.reach_hand(self.base.frames(lo, hi), self.target[sl], profile.weight[sl], self.side,
+                                     bump=profile.bump[sl], arc=self.arc, contact=self.contact,
+                                     rolemap=self.rolemap, swivel=swivel, path=path).motion
+            else:
+                part = motion.frames(lo, hi)
+            table = self.pops.table(part.world_positions()[:, self.arm], [r[:3] for r in rows], offset=lo)
+            out.append(max(row["pop_ratio"] for row in table))
+        return out
+
+    def lengthen(self, pops, t_in: int, t_out: int) -> tuple:
+        p = self.plan
+        if pops[0] > HAND_POP_LIMIT:
+            t_in = min(int(np.ceil(t_in * pops[0] / HAND_POP_LIMIT)), p.release_at - p.reach_start, max(self.cap, t_in))
+        if pops[1] > HAND_POP_LIMIT:
+            t_out = min(int(np.ceil(t_out * pops[1] / HAND_POP_LIMIT)), p.max_release, max(self.cap, t_out))
+        return t_in, t_out
+
+    def swing(self, motion: Motion, profile) -> float:
+        """Worst step of the arm from the start of the reach to the end of the release,
+        over the largest nearby source step (``Pops.frame_reference``)."""
+        lo, hi = profile.reach[0], max(profile.release[1], profile.reach[1])
+        arm = motion.frames(lo, hi).world_positions()[:, self.arm]
+        if len(arm) < 2:
+            return 0.0
+        steps = np.linalg.norm(np.diff(arm, axis=0), axis=-1).max(axis=1)
+        return float((steps / np.maximum(self.frame_reference[lo:hi - 1], 1e-300)).max())
+
+    def timing(self, swivel, path) -> tuple:
+        """``(t_reach, t_release, pops)`` of one option: the parts solved alone,
+        lengthened (up to four times) while they pop and while that helps."""
+        tr, tl = self.plan.t_reach, self.plan.t_release
+        pops = self.pop_ratios(self.profile(tr, tl), swivel=swivel, path=path)
+        for _ in range(4):
+            if max(pops) <= HAND_POP_LIMIT:
+                break
+            t_in, t_out = self.lengthen(pops, tr, tl)
+            if (t_in, t_out) == (tr, tl):
+                break
+            longer = self.pop_ratios(self.profile(t_in, t_out), swivel=swivel, path=path)
+            if max(longer) >= max(pops):
+                break  # slower does not help: the pop is not the hand's speed
+            tr, tl, pops = t_in, t_out, longer
+        return tr, tl, pops
+
+    def best_option(self) -> tuple:
+        """``(reach, swivel, path, t_reach, t_release, profile)`` of the first option
+        that neither pops nor swings, else of the one that fails least."""
+        best = None
+        for swivel, path in HAND_OPTIONS:
+            tr, tl, pops = self.timing(swivel, path)
+            profile = self.profile(tr, tl)
+            reach = self.solve(profile, swivel, path)
+            swing = self.swing(reach.motion, profile)
+            fails = max(pops) > HAND_POP_LIMIT or swing > ARM_STEP_LIMIT
+            score = (fails, max(max(pops) / HAND_POP_LIMIT, swing / ARM_STEP_LIMIT))
+            if best is None or score < best[0]:
+                best = (score, reach, swivel, path, tr, tl, profile)
+            if not fails:
+                break
+        return best[1:]
+
+    def settle_contact(self, reach, profile, swivel, path):
+        """``ik.palm_point`` measures the palm side on the motion it is given, so the palm
+        of the result is a little off the palm of the base (1.6 cm on the boxer): a fixed
+        point of "contact = palm of the result" makes the palm anyone measures on the
+        result the one that was put on the target."""
+        tol = 1e-3 * self.base.figure_height()
+        for _ in range(CONTACT_ROUNDS):
+            new = ik.palm_point(reach.motion, self.side, rolemap=self.rolemap)
+            if float(np.linalg.norm(new - self.contact)) <= tol:
+                break
+            self.contact = new
+            reach = self.solve(profile, swivel, path)
+        return reach
+
+    def run(self) -> tuple:
+        """``(reach, profile, options)``."""
+        reach, swivel, path, t_reach, t_release, profile = self.best_option()
+        reach = self.settle_contact(reach, profile, swivel, path)
+        pops = self.pop_ratios(profile, reach.motion)
+        if max(pops) > HAND_POP_LIMIT:
+            # The whole motion's elbow hinge differs a little from the parts': one more round.
+            t_in, t_out = self.lengthen(pops, t_reach, t_release)
+            if (t_in, t_out) != (t_reach, t_release):
+                longer_profile = self.profile(t_in, t_out)
+                longer = self.solve(longer_profile, swivel, path)
+                longer_pops = self.pop_ratios(longer_profile, longer.motion)
+                if max(longer_pops) < max(pops):
+                    t_reach, t_release, profile, reach, pops = t_in, t_out, longer_profile, longer, longer_pops
+        options = {"swivel": swivel, "path": path, "reach_frames": t_reach, "release_frames": t_release,
+                   "pop_ratio": [float(x) for x in pops], "arm_swing_ratio": self.swing(reach.motion, profile)}
+        return reach, profile, options
+
+
+def _impact(base: Motion, s: PainSettings, rolemap) -> tuple:
+    """``(bone, point)``: the struck joint and the impact point in its local frame."""
+    sk = base.skeleton
+    bone = impact_joint(sk, s.impact_bone)
+    head = _blend.role_index(sk, "head", rolemap)
+    if s.impact_point is not None:
+        return bone, np.asarray(s.impact_point, dtype=float)
+    if bone == head:
+        return bone, ik.default_impact_point(base, bone, radius=s.head_radius, rolemap=rolemap)
+    raise ValueError(f"setting 'impact_point': needed when the impact bone ({sk.names[bone]!r}) is not the head")
+
+
+def _side(base: Motion, s: PainSettings, plan: HandPlan, target, world, rolemap) -> str:
+    """The reaching hand: the setting, or with "auto" the one nearer the target on the
+    first frame the reach moves."""
+    if s.hand != "auto":
+        return s.hand
+    F = base.num_frames
+    k = min(plan.reach_start + (1 if plan.t_reach > 1 else 0), F - 1)  # as ik.reach_hand: the first frame moved
+    dist = {}
+    for sd in ("right", "left"):
+        c = ik.palm_point(base, sd, rolemap=rolemap)
+        h = ik.arm_joints(base.skeleton, sd, rolemap)[2]
+        dist[sd] = float(np.linalg.norm(ik.contact_positions(base, h, c, world)[k] - target[k]))
+    return min(dist, key=lambda sd: (dist[sd], sd != "right"))
+
+
+def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops) -> Hand:
+    """The palm to the impact point on ``base`` (the body stages) as ``plan`` says."""
+    rolemap = _blend._detect_roles(base.skeleton)
+    bone, point = _impact(base, s, rolemap)
+    world = base.forward_kinematics()
+    target = ik.impact_target(base, bone, point, world)
+    side = _side(base, s, plan, target, world, rolemap)
+    contact = ik.palm_point(base, side, rolemap=rolemap)
+    search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap)
+    reach, profile, options = search.run()
+    return Hand(reach, profile, options, bone, point, search.contact, side)

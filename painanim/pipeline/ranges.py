@@ -1,0 +1,128 @@
+"""Which parts of the clips the timeline uses (docs/design.md §5, §9).
+
+:func:`choose_ranges` reads the settings' frame ranges (source frames, at each clip's own
+rate) or finds them: the stationary stretch to loop (the longest stretch where the root
+barely moves), the hit before it (:func:`detect_hit`), the walk's longest walking stretch
+and the frame it is steady from, and the walk's gait cycle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import motiongraph, roles
+from ..motion import Motion
+from ..settings import PainSettings
+from . import walk as _walk
+
+
+@dataclass(frozen=True)
+class Ranges:
+    """Frames (at the output rate) the timeline takes from each clip, inclusive."""
+
+    reaction_first: int     # the hit: the reaction frame the impact blends into
+    reaction_last: int
+    loop_first: int         # the stationary stretch the hurt loop is made from
+    loop_last: int
+    loop_reference: int     # its first stationary frame: where the loop starts
+    walk_first: int         # the walking stretch
+    walk_last: int
+    walk_start: int         # where the approach (and the restart) begin
+    walk_cycle: tuple | None  # (a, b): the walk may jump from b to a + 1
+
+
+def to_fps(frame, src_fps, dst_fps) -> int:
+    """A frame number at ``src_fps`` as the nearest frame at ``dst_fps``."""
+    return int(round(frame * dst_fps / src_fps))
+
+
+def detect_hit(reaction: Motion, loop_first: int, world=None) -> int:
+    """The frame of the hit: where the head drops fastest relative to the pelvis.
+
+    Searched between 6 s and 2 s before the stationary stretch (a hit throws the head
+    before the character staggers and comes to rest); the head's height above the
+    root-motion joint, smoothed over 0.1 s, falling fastest over 0.2 s marks it.
+    ``world`` may pass ``reaction.forward_kinematics()``.  Does not mutate ``reaction``.
+    """
+    fps = reaction.fps
+    p = reaction.world_positions() if world is None else world[0]
+    head = roles.detect(reaction.skeleton).index("head", reaction.skeleton)
+    if head is None:
+        head = len(reaction.skeleton) - 1
+    u = reaction.up_index
+    rel = p[:, head, u] - p[:, reaction.hips_index(), u]
+    k = max(1, int(round(0.1 * fps)))
+    rel = np.convolve(np.pad(rel, (k, k), mode="edge"), np.ones(k) / k, mode="same")[k:-k]
+    lag = max(1, int(round(0.2 * fps)))
+    drop = np.full(len(rel), -np.inf)
+    drop[lag:] = rel[:-lag] - rel[lag:]
+    lo = max(lag, loop_first - int(round(6.0 * fps)))
+    hi = max(lo + 1, loop_first - int(round(2.0 * fps)))
+    if hi <= lo or lo >= len(rel):
+        return max(0, loop_first - int(round(3.0 * fps)))
+    return int(lo + np.argmax(drop[lo:hi]) - lag)
+
+
+def clip_range(value, name: str, src_fps: float, fps: float, num_frames: int) -> tuple:
+    """A settings range (source frames) at the output rate, checked against the clip."""
+    first, last = (to_fps(f, src_fps, fps) for f in value)
+    if not 0 <= first < last <= num_frames - 1:
+        raise ValueError(f"setting {name!r}: frames {list(value)} are not a range inside the clip "
+                         f"(frames 0 .. {int(round((num_frames - 1) * src_fps / fps))} at {src_fps:g} fps)")
+    return first, last
+
+
+def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, world) -> tuple:
+    """``(r_first, r_last, l_first, l_last)``: the hit, the reaction's end, the loop."""
+    if s.reaction_range is not None:
+        r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames)
+    else:
+        r_first, r_last = None, R.num_frames - 1
+    if s.loop_range is not None:
+        l_first, l_last = clip_range(s.loop_range, "loop_range", src_fps, fps, R.num_frames)
+    else:
+        search = (r_first + int(round(1.0 * fps)) if r_first is not None else None, r_last + 1)
+        l_first, l_last = motiongraph.longest_stationary_stretch(R, search=search, world=world)
+    if r_first is None:
+        r_first = detect_hit(R, l_first, world)
+    if not (r_first < l_first and l_last <= r_last):
+        name = "loop_range" if s.loop_range is not None else "reaction_range"
+        raise ValueError(f"setting {name!r}: the loop range must lie after the hit and inside the reaction "
+                         f"range (hit {r_first}, loop {l_first}-{l_last}, last {r_last}, frames at {fps:g} fps)")
+    return r_first, r_last, l_first, l_last
+
+
+def _loop_reference(R: Motion, l_first: int, l_last: int, fps: float, world) -> int:
+    """The loop starts on its reference posture, the first stationary frame of its range."""
+    still = motiongraph.stationary_frames(R, world=world)[l_first:l_last + 1]
+    if not still.any():
+        raise ValueError(f"setting 'loop_range': no stationary frame in {l_first}..{l_last} (at {fps:g} fps)")
+    return l_first + int(np.argmax(still))
+
+
+def _walk_ranges(W: Motion, s: PainSettings, src_fps: float, fps: float) -> tuple:
+    """``(first, last, start, cycle)`` of the walk."""
+    if s.walk_range is not None:
+        w_first, w_last = clip_range(s.walk_range, "walk_range", src_fps, fps, W.num_frames)
+        w_start = w_first
+    else:
+        w_first, w_last = _walk.walking_range(W)
+        w_start = _walk.steady_start(W, w_first, w_last)
+    cycle = _walk.walk_cycle(W, w_first, w_last)
+    if cycle is not None and w_start > cycle[1] - max(2, int(round(_walk.WALK_CYCLE_SECONDS * fps))):
+        w_start = w_first  # a walk that only gets steady at its very end: use it all
+    return w_first, w_last, w_start, cycle
+
+
+def choose_ranges(W: Motion, R: Motion, s: PainSettings, fps: float, *, walk_fps: float, reaction_fps: float,
+                  reaction_world) -> Ranges:
+    """The :class:`Ranges` of the prepared clips ``W`` and ``R`` (output rate); the
+    settings' ranges are in source frames at ``walk_fps`` / ``reaction_fps``.  Raises
+    ValueError naming the setting when a range does not fit.  Mutates nothing."""
+    r_first, r_last, l_first, l_last = _reaction_ranges(R, s, reaction_fps, fps, reaction_world)
+    ref = _loop_reference(R, l_first, l_last, fps, reaction_world)
+    w_first, w_last, w_start, cycle = _walk_ranges(W, s, walk_fps, fps)
+    return Ranges(reaction_first=r_first, reaction_last=r_last, loop_first=l_first, loop_last=l_last,
+                  loop_reference=ref, walk_first=w_first, walk_last=w_last, walk_start=w_start, walk_cycle=cycle)

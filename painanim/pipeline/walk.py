@@ -1,0 +1,133 @@
+"""The walk clip as the timeline plays it (docs/design.md §9).
+
+The approach walks, and the walk that the return blends into restarts, from where the
+walk clip's walking stretch is steady (:func:`steady_start`), the restart's playback
+speed ramping from 0 to 1 (:func:`restart_times`).  When the walking stretch runs out,
+the walk is looped over a gait cycle found in it (:func:`walk_cycle`: the pair of frames
+whose postures and velocities match best, at least ``WALK_CYCLE_SECONDS`` apart), each
+jump aligned and blended (:func:`walk_source`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import blend as _blend
+from .. import curves, motiongraph
+from ..motion import Motion, concat
+
+WALK_CYCLE_SECONDS = 0.8    # shortest gait cycle the walk is looped over
+WALK_JUMP_SECONDS = 0.2     # blend at each jump of the looped walk
+WALK_SEARCH_SECONDS = 6.0   # the gait cycle is searched in the walking stretch's last seconds
+STEADY_SPEED = 0.9          # the walk is used from where its speed reaches this share of its median
+
+
+def walking_range(walk: Motion) -> tuple:
+    """(first, last) frames of the walk clip's longest stretch of moving root.
+
+    Raises ValueError when the root never moves.  Does not mutate ``walk``.
+    """
+    moving = ~motiongraph.stationary_frames(walk)
+    starts, stops = motiongraph.runs(moving)
+    runs = list(zip(starts.tolist(), (stops - 1).tolist()))
+    if not runs:
+        raise ValueError(f"the walk clip {walk.name!r} never moves; give walk_range")
+    first, last = max(runs, key=lambda r: r[1] - r[0])
+    return int(first), int(last)
+
+
+def walk_cycle(W: Motion, first: int, last: int) -> tuple:
+    """``(a, b)``: the walk may jump from frame ``b`` to ``a + 1`` (``a < b`` in
+    ``first .. last``), the pair whose root-relative, heading-free postures over three
+    frames (so velocities too) and root ground speeds match best, ``b - a`` at least a
+    gait cycle.  None when the stretch is too short."""
+    fps = W.fps
+    gap = max(2, int(round(WALK_CYCLE_SECONDS * fps)))
+    # Late in the stretch the walk is steady; a bounded search also keeps D small.
+    first = max(first, last - int(round(WALK_SEARCH_SECONDS * fps)))
+    if last - first < gap + 2:
+        return None
+    P = motiongraph.root_relative_positions(W, remove_heading=True)[first:last + 1]
+    root = W.root_positions()[first:last + 1][:, list(W.ground_axes)]
+    speed = np.linalg.norm(np.gradient(root, axis=0), axis=-1)
+    n = len(P)
+    J = P.shape[1]
+    D = np.zeros((n, n))
+    for j in range(J):
+        d = np.linalg.norm(P[:, None, j] - P[None, :, j], axis=-1)
+        D[1:-1, 1:-1] += d[:-2, :-2] + d[1:-1, 1:-1] + d[2:, 2:]
+    D += 3.0 * J * np.abs(speed[:, None] - speed[None, :])
+    i, k = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    bad = (k - i < gap) | (i < 1) | (k > n - 2)
+    D[bad] = np.inf
+    a, b = np.unravel_index(int(np.argmin(D)), D.shape)
+    if not np.isfinite(D[a, b]):
+        return None
+    return first + int(a), first + int(b)
+
+
+def steady_start(W: Motion, first: int, last: int) -> int:
+    """The first frame of ``first .. last`` where the walk's root ground speed (over
+    0.5 s) reaches ``STEADY_SPEED`` of the stretch's median: walks start from rest,
+    or (the CMU one) rise from a dip first, and neither is the walk to approach with
+    or to restart (the restart's own slowness comes from the speed ramp)."""
+    speed = motiongraph.ground_speed(W, 0.5)[first:last + 1]
+    if len(speed) == 0:
+        return first
+    return first + int(np.argmax(speed >= STEADY_SPEED * np.median(speed)))
+
+
+def walk_source(W: Motion, first: int, last: int, num_frames: int, curve: str, cycle) -> tuple:
+    """``num_frames`` frames of the walk from ``first``: ``(Motion, sources (n, 2))``.
+
+    Plays the clip while its walking stretch (up to ``last``) lasts, then loops the
+    gait cycle ``cycle = (a, b)``: at each jump from ``b`` to ``a + 1`` the looped part is
+    aligned (ground plane and heading) on the outgoing frames and blended in over
+    ``WALK_JUMP_SECONDS``.  Without a cycle the clip plays on (and holds its last frame).
+    ``sources[:, 0]`` is the walk frame shown, ``sources[:, 1]`` the incoming one inside
+    a jump's blend (NaN elsewhere).
+    """
+    num_frames = int(num_frames)
+    if cycle is None or first + num_frames - 1 <= last:
+        idx = np.minimum(np.arange(first, first + num_frames), W.num_frames - 1)
+        src = np.full((num_frames, 2), np.nan)
+        src[:, 0] = idx
+        return W.take(idx), src
+    a, b = cycle
+    k = max(2, min(int(round(WALK_JUMP_SECONDS * W.fps)), b - a))
+    body = W.frames(0, b + 1)
+    pieces = [W.frames(first, b + 1)]
+    srcs = [np.column_stack((np.arange(first, b + 1), np.full(b + 1 - first, np.nan)))]
+    total = b + 1 - first
+    while total < num_frames:
+        last_piece = pieces[-1]
+        # The blend needs the outgoing frames only: the last k of what plays so far.
+        tail = last_piece.frames(last_piece.num_frames - k - 1)
+        joined = _blend.blend(tail, 1, body, a + 1 - k, k, curve=curve, align="ground")
+        pieces[-1] = last_piece.frames(0, last_piece.num_frames - k - 1)
+        prev = srcs[-1]
+        srcs[-1] = prev[:len(prev) - k - 1]
+        pieces.append(joined)
+        incoming = np.concatenate(([np.nan], np.arange(a + 1 - k, a + 1)))
+        blended = np.column_stack((prev[len(prev) - k - 1:, 0], incoming))
+        srcs.append(np.concatenate((blended, np.column_stack((np.arange(a + 1, b + 1), np.full(b - a, np.nan))))))
+        total += b - a
+    motion = concat(pieces)
+    src = np.concatenate(srcs)
+    return motion.frames(0, num_frames), src[:num_frames]
+
+
+def restart_times(num_frames: int, ramp: int, curve: str) -> np.ndarray:
+    """Walk frame positions for a playback speed ramping from 0 to 1 over ``ramp``
+    frames.  The ramp's advance is rounded to whole frames, so that from the end of the
+    ramp on every position is a whole frame (the clip's own frames, not slerped ones)."""
+    speed = np.ones(num_frames)
+    if ramp > 1:
+        r = curves.ratio(curve, ramp)
+        total = float(r[:-1].sum())
+        speed[:ramp] = r * (max(1.0, round(total)) / total) if total > 0 else r
+        speed[ramp - 1] = 1.0
+    pos = np.concatenate(([0.0], np.cumsum(speed[:-1])))
+    if ramp > 1:
+        pos[ramp:] = np.round(pos[ramp - 1]) + np.arange(1, num_frames - ramp + 1)
+    return pos

@@ -1,0 +1,81 @@
+"""The walk the return blends into (docs/design.md §6, §9), shared by ``lower_return``
+and ``return``.
+
+The walk restarts from where the walk clip's walking stretch is steady, its playback
+speed ramping from 0 to 1 over ``walk_restart_seconds`` (the ramp's advance is a whole
+number of frames, so afterwards the walk shows the clip's own frames), aligned (ground
+plane and heading) on the last hurt pose.  The lower body (root and legs) blends into it
+first over ``return_seconds`` while the upper body holds the last hurt pose; once the
+pain is below ``theta_upper`` the upper body follows over the same time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import blend as _blend
+from .. import curves, resample
+from ..motion import Motion
+from .context import Context, StagePart
+from .sources import SourceFrames
+from .walk import restart_times, walk_source
+
+
+@dataclass(frozen=True)
+class WalkOff:
+    """Everything after the hurt: ``num_frames`` = lower_return + return frames."""
+
+    hold: Motion            # the last hurt pose, repeated
+    walk: Motion            # the restarting walk, aligned on it (``PainResult.walk_aligned``)
+    weights: np.ndarray     # (n, J): the walk's weight per frame and joint
+    sources: SourceFrames
+    lower_frames: int       # frames of lower_return
+
+    @property
+    def num_frames(self) -> int:
+        return self.hold.num_frames
+
+    def stage(self, name: str, first: int, stop: int, root_joint: int) -> StagePart:
+        """Frames ``first .. stop-1`` of the walk-off as the stage ``name``."""
+        sl = slice(first, stop)
+        idx = np.arange(first, stop)
+        motion = _blend.blend_postures(self.hold.take(np.zeros(len(idx), dtype=np.int64)), self.walk.take(idx),
+                                       self.weights[sl], root_joint=root_joint)
+        src = SourceFrames(*(getattr(self.sources, c)[sl].copy() for c in SourceFrames.columns()))
+        return StagePart(name, motion, src)
+
+
+def _weights(ctx: Context, n_tail: int, n_lower: int) -> np.ndarray:
+    """The walk's weight: the lower body ramps in from the first frame, the upper body
+    from frame ``n_lower``, each over ``schedule.upper_blend`` frames."""
+    n_up = ctx.schedule.upper_blend
+    lower = np.asarray(_blend.region_weights(ctx.reaction.skeleton, "lower"), dtype=float)
+    upper = 1.0 - lower
+    r_ret = curves.ratio(ctx.settings.blend_curve, n_up)
+    ramp_low = np.ones(n_tail)
+    ramp_low[:min(n_up, n_tail)] = r_ret[:n_tail]
+    ramp_up = np.zeros(n_tail)
+    ramp_up[n_lower:n_lower + n_up] = r_ret
+    ramp_up[n_lower + n_up:] = 1.0
+    return ramp_low[:, None] * lower[None] + ramp_up[:, None] * upper[None]
+
+
+def prepare(ctx: Context, last_pose: Motion, n_lower: int, last_reaction_frame: int) -> WalkOff:
+    """The walk-off after the hurt pose ``last_pose`` (one frame): ``n_lower`` frames of
+    lower_return, then the return and ``schedule.final_walk`` frames of plain walk."""
+    s, sch, rg = ctx.settings, ctx.schedule, ctx.ranges
+    n_tail = n_lower + sch.full_return + sch.final_walk
+    times = restart_times(n_tail, sch.restart, s.blend_curve)
+    need = int(np.ceil(times[-1])) + 2
+    walk_out, walk_out_src = walk_source(ctx.walk, rg.walk_start, rg.walk_last, need, s.blend_curve, rg.walk_cycle)
+    aligned = _blend.align(resample.sample(walk_out, times), 0, last_pose, 0, s.align)
+    weights = _weights(ctx, n_tail, n_lower)
+    sources = SourceFrames.empty(n_tail)
+    near = np.clip(np.round(times).astype(np.int64), 0, len(walk_out_src) - 1)
+    sources.walk[:] = walk_out_src[near, 0]
+    sources.walk_in[:] = walk_out_src[near, 1]
+    sources.reaction[np.nonzero(weights.min(axis=1) < 1.0)[0]] = float(last_reaction_frame)
+    hold = last_pose.take(np.zeros(n_tail, dtype=np.int64))
+    return WalkOff(hold, aligned, weights, sources, n_lower)

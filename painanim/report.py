@@ -1,0 +1,198 @@
+"""The report of a pain bake: what was chosen automatically and the quality figures
+(docs/design.md §8, §9), as typed records.
+
+``PainResult.report`` is a :class:`PainReport`.  ``to_dict`` / ``to_json`` give plain
+JSON data (the batch command's ``--report``, the armature's stored last report);
+``from_dict`` / ``from_json`` read it back and raise ValueError naming a missing or
+unknown field, so a renamed field fails loudly instead of showing 0.  :func:`cached`
+parses a stored JSON text once and hands back the same record while the text is the same
+(a panel redraws often).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import typing
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _plain(x):
+    """``x`` as JSON data (numpy scalars and arrays, tuples and records converted)."""
+    if dataclasses.is_dataclass(x):
+        return {f.name: _plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x)
+    return x
+
+
+class _Record:
+    """Plain-data conversion shared by the report's records."""
+
+    def to_dict(self) -> dict:
+        return _plain(self)
+
+    def to_json(self, **kwargs) -> str:
+        return json.dumps(self.to_dict(), **kwargs)
+
+    @classmethod
+    def from_dict(cls, data: dict):
+        if not isinstance(data, dict):
+            raise ValueError(f"{cls.__name__}: expected an object, got {type(data).__name__}")
+        hints = typing.get_type_hints(cls)
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"{cls.__name__}: unknown field {unknown[0]!r}")
+        required = {f.name for f in dataclasses.fields(cls)
+                    if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+        missing = sorted(required - set(data))
+        if missing:
+            raise ValueError(f"{cls.__name__}: missing field {missing[0]!r}")
+        return cls(**{k: _read(hints[k], v) for k, v in data.items()})
+
+    @classmethod
+    def from_json(cls, text: str):
+        return cls.from_dict(json.loads(text))
+
+
+def _read(hint, value):
+    """``value`` (JSON data) as the type ``hint`` says: records and lists of records."""
+    if isinstance(hint, type) and issubclass(hint, _Record):
+        return None if value is None else hint.from_dict(value)
+    args = typing.get_args(hint)
+    if typing.get_origin(hint) is list and args and isinstance(args[0], type) and issubclass(args[0], _Record):
+        return [args[0].from_dict(v) for v in value]
+    return value
+
+
+@dataclass
+class Transition(_Record):
+    """One transition's pop figure: the result's largest joint jump around it over the
+    largest source jump there (docs/design.md §8)."""
+
+    kind: str
+    frame: int
+    frames: list          # [lo, hi]: the result frames measured
+    jump: float
+    walk_jump: float
+    reaction_jump: float
+    pop_ratio: float
+
+
+@dataclass
+class HandOptions(_Record):
+    """How the reach was solved: the option that was kept and its figures."""
+
+    swivel: str
+    path: str
+    reach_frames: int
+    release_frames: int
+    pop_ratio: list       # [reach, release]
+    arm_swing_ratio: float
+
+
+@dataclass
+class PainSchedule(_Record):
+    """The pain model and the frames it gave (docs/design.md §6)."""
+
+    P0: float
+    tau: float
+    theta_lower: float
+    theta_upper: float
+    t_lower: float
+    t_upper: float
+    hit_result_frame: int
+    lower_frame: int
+    upper_frame: int
+
+
+@dataclass
+class LoopSummary(_Record):
+    """The hurt loop's motion graph and walk (docs/design.md §5)."""
+
+    nodes: int
+    edges: int
+    transitions_used: int
+    worst_transition_cost: float
+    d_threshold: float
+    delta: float
+    frames: int
+    reference_frame: int
+    end_frame: int
+    exit_frame: int
+    end_distance: float
+    recovery_from: int | None
+    recovery_join_frames: int
+    tabu_violations: int
+    seed: int
+    frames_sha1: str
+
+
+@dataclass
+class PainReport(_Record):
+    """Everything ``make_it_hurt`` chose and measured.  Frames are result frames at
+    ``fps`` unless a name says ``source``; lengths in the motion's unit."""
+
+    fps: float
+    settings: dict
+    seconds: dict                     # where the time went, by stage (and the bake's write)
+    reaction_range: list
+    loop_range: list
+    walk_range: list
+    walk_start: int
+    hit_frame: int
+    hit_seconds: float
+    hit_source_frame: int
+    loop_reference_frame: int
+    walk_cycle: list | None
+    bone_length_error: float
+    transitions: list[Transition]
+    worst_pop_ratio: float
+    pop_limit: float
+    loop_back_to_back_repeats: int
+    final_walk_error: float
+    final_walk_frames: int
+    hand: str
+    hand_joints: list
+    hand_options: HandOptions
+    impact_bone: str
+    impact_point: list
+    palm_point: list
+    stages: list
+    stage_seconds: dict
+    frames: int
+    full_return_frame: int
+    pain: PainSchedule
+    loop: LoopSummary
+    worst_frame_ratio: float | None = None
+    worst_frame: int | None = None
+    palm_error_max: float | None = None
+    palm_error_contact: float | None = None
+    held_frames: int | None = None
+    unreachable_held_frames: int | None = None
+
+
+@functools.lru_cache(maxsize=8)
+def cached(text: str) -> PainReport | None:
+    """The :class:`PainReport` stored as ``text`` (JSON), parsed once per distinct text;
+    None for an empty text or one that is not a report."""
+    if not text:
+        return None
+    try:
+        return PainReport.from_json(text)
+    except (ValueError, TypeError):
+        return None

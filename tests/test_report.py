@@ -1,0 +1,58 @@
+"""The typed report (painanim.report): JSON round trip, and a renamed or missing field
+fails loudly instead of reading as 0 (docs/design.md §8)."""
+
+import json
+
+import pytest
+from clips import read_clip
+
+from painanim import pipeline, report
+from painanim.settings import PainSettings
+
+
+@pytest.fixture(scope="module")
+def result():
+    walk = read_clip("cmu/cmu_131_01_start_walk_stop.bvh")
+    box = read_clip("assimp/boxing_hit_stagger_fall_getup.bvh")
+    return pipeline.make_it_hurt(walk, box, PainSettings(hand="left"))
+
+
+def test_report_is_typed_and_round_trips_through_json(result):
+    rep = result.report
+    assert isinstance(rep, report.PainReport)
+    assert isinstance(rep.loop, report.LoopSummary) and isinstance(rep.pain, report.PainSchedule)
+    assert isinstance(rep.hand_options, report.HandOptions)
+    assert rep.transitions and all(isinstance(t, report.Transition) for t in rep.transitions)
+    text = rep.to_json()
+    back = report.PainReport.from_json(text)
+    assert back == report.PainReport.from_dict(json.loads(text))
+    assert back.to_dict() == json.loads(text)
+    assert back.hand == "left" and back.loop.frames_sha1 == rep.loop.frames_sha1
+    assert back.stages == [list(s) for s in result.stages]
+
+
+def test_renamed_or_missing_fields_are_errors(result):
+    data = result.report.to_dict()
+    renamed = dict(data)
+    renamed["palm_error"] = renamed.pop("palm_error_max")
+    with pytest.raises(ValueError, match="unknown field 'palm_error'"):
+        report.PainReport.from_dict(renamed)
+    missing = dict(data)
+    del missing["worst_pop_ratio"]
+    with pytest.raises(ValueError, match="missing field 'worst_pop_ratio'"):
+        report.PainReport.from_dict(missing)
+    nested = json.loads(json.dumps(data))
+    nested["loop"]["node_count"] = nested["loop"].pop("nodes")
+    with pytest.raises(ValueError, match="LoopSummary: unknown field 'node_count'"):
+        report.PainReport.from_dict(nested)
+    with pytest.raises(AttributeError):
+        result.report.palm_error  # noqa: B018  (a misspelt field is no silent default)
+
+
+def test_cached_parses_each_text_once(result):
+    text = result.report.to_json()
+    a = report.cached(text)
+    b = report.cached(str(text))  # an equal text from another read of the property
+    assert a is b and a == report.PainReport.from_json(text)
+    assert report.cached("") is None and report.cached("{not json") is None
+    assert report.cached(json.dumps({"fps": 30})) is None
