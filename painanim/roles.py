@@ -430,6 +430,112 @@ def _assign_sides(shape: _Shape, a: int, b: int, left: np.ndarray) -> tuple:
     return (a, b) if (pa - pb) @ left >= 0 else (b, a)
 
 
+def _pelvis_spine_legs(shape) -> tuple:
+    """``(pelvis, spine branch, leg branches)``; None when nothing branches."""
+    j = 0
+    while len(shape.major(j)) == 1:
+        j = shape.major(j)[0]
+    if len(shape.major(j)) < 2:
+        return None
+    pelvis = j
+    branches = shape.major(pelvis)
+    spine = max(branches, key=lambda c: (shape.tips(c), shape.reach[c]))
+    legs = sorted([c for c in branches if c != spine], key=lambda c: -shape.reach[c])
+    if len(legs) == 1:
+        # legs hang from their own hip joint below the pelvis
+        k = legs[0]
+        while len(shape.major(k)) == 1:
+            k = shape.major(k)[0]
+        legs = sorted(shape.major(k), key=lambda c: -shape.reach[c])
+    return pelvis, spine, legs[:2]
+
+
+def _chest_path(shape, spine: int) -> list:
+    """The joints up the spine to the chest (the last one), where it branches."""
+    k = spine
+    path = [k]
+    while len(shape.major(k)) == 1:
+        k = shape.major(k)[0]
+        path.append(k)
+    return path
+
+
+def _arms_and_neck(shape, skeleton: Skeleton, chest: int) -> tuple:
+    """``(arm branches, neck branch or None)``; None when the chest has under two branches."""
+    arms = shape.major(chest)
+    if len(arms) >= 3:
+        top = sorted(arms, key=lambda c: -shape.reach[c])[:3]
+        named = [c for c in top if any(set(_plain_words(skeleton.names[d])) & (_HEAD_WORDS | _NECK_WORDS)
+                                       for d in shape.skel.descendants(c)[:4])]
+        neck_branch = named[0] if len(named) == 1 else min(top, key=lambda c: shape.reach[c])
+        return [c for c in top if c != neck_branch], neck_branch
+    if len(arms) == 2:
+        minor = [c for c in shape.children[chest] if c not in arms]
+        return arms, (max(minor, key=lambda c: shape.reach[c]) if minor else None)
+    return None
+
+
+def _spine_roles(shape, path: list) -> dict:
+    spine_joints = [p for p in path[:-1] if not shape.helper[p]]
+    out = {}
+    if spine_joints:
+        out["spine_lower"] = spine_joints[0]
+        if len(spine_joints) >= 2:
+            out["spine_mid"] = spine_joints[max(1, len(spine_joints) // 2)]
+    return out
+
+
+def _head_roles(shape, skeleton: Skeleton, neck_branch: int) -> dict:
+    """head (a joint called "head" wins, else the chain's end) and neck along the branch."""
+    chain = [neck_branch]
+    k = neck_branch
+    while True:
+        kids = [c for c in shape.children[k] if not shape.helper[c]]
+        if len(kids) != 1:
+            break
+        k = kids[0]
+        chain.append(k)
+    heads = [c for c in chain if set(_plain_words(skeleton.names[c])) & _HEAD_WORDS]
+    head = heads[0] if heads else chain[-1]
+    out = {"head": head}
+    necks = [c for c in chain[:chain.index(head)] if shape.seg[c] > 1e-6 * shape.diameter]
+    if necks:
+        out["neck"] = necks[0]
+    return out
+
+
+def _leg_roles(shape, pelvis: int, chest: int, legs: list) -> tuple:
+    """``(roles, up, left)``: the leg segments of both sides and the body's axes."""
+    up, left = _frame_axes(shape, pelvis, chest, [])
+    centre = shape.rest[pelvis]
+    leg_kinds = (None, "thigh", "shin", "foot", "toe")
+    out = {}
+    if len(legs) == 2:
+        # first pass only to find the feet, whose direction tells forward from back
+        feet = []
+        for root in legs:
+            r = _limb_roles(shape, [root] + shape.follow(root), leg_kinds, centre, up)
+            feet += [r["foot"]] if "foot" in r else []
+        up, left = _frame_axes(shape, pelvis, chest, feet)
+        ll, lr = _assign_sides(shape, legs[0], legs[1], left)
+        for side, root in (("l", ll), ("r", lr)):
+            for kind, jj in _limb_roles(shape, [root] + shape.follow(root), leg_kinds, centre, up).items():
+                out[f"{kind}_{side}"] = jj
+    return out, up, left
+
+
+def _arm_roles(shape, chest: int, arms: list, up, left) -> dict:
+    out = {}
+    if len(arms) == 2:
+        al, ar = _assign_sides(shape, arms[0], arms[1], left)
+        for side, root in (("l", al), ("r", ar)):
+            chain = [root] + shape.follow(root)
+            found = _limb_roles(shape, chain, ("clavicle", "upper_arm", "forearm", "hand", None), shape.rest[chest], up)
+            for kind, jj in found.items():
+                out[f"{kind}_{side}"] = jj
+    return out
+
+
 def guess_roles(skeleton: Skeleton) -> dict:
     """Roles guessed from the hierarchy, the rest pose and common words: role -> index.
 
@@ -443,90 +549,27 @@ def guess_roles(skeleton: Skeleton) -> dict:
     Returns the roles it could place; never raises for odd skeletons.
     """
     shape = _Shape(skeleton)
-    J = len(skeleton)
-    j = 0
-    while len(shape.major(j)) == 1:
-        j = shape.major(j)[0]
-    if len(shape.major(j)) < 2:
+    found = _pelvis_spine_legs(shape)
+    if found is None:
         return {}
-    pelvis = j
-    branches = shape.major(pelvis)
-    spine = max(branches, key=lambda c: (shape.tips(c), shape.reach[c]))
-    legs = sorted([c for c in branches if c != spine], key=lambda c: -shape.reach[c])
-    if len(legs) == 1:
-        # legs hang from their own hip joint below the pelvis
-        k = legs[0]
-        while len(shape.major(k)) == 1:
-            k = shape.major(k)[0]
-        legs = sorted(shape.major(k), key=lambda c: -shape.reach[c])
-    legs = legs[:2]
-    k = spine
-    path = [k]
-    while len(shape.major(k)) == 1:
-        k = shape.major(k)[0]
-        path.append(k)
-    chest = k
-    arms = shape.major(chest)
-    out = {"pelvis": pelvis, "chest": chest}
-    if len(arms) >= 3:
-        top = sorted(arms, key=lambda c: -shape.reach[c])[:3]
-        named = [c for c in top if any(set(_plain_words(skeleton.names[d])) & (_HEAD_WORDS | _NECK_WORDS)
-                                       for d in shape.skel.descendants(c)[:4])]
-        neck_branch = named[0] if len(named) == 1 else min(top, key=lambda c: shape.reach[c])
-        arms = [c for c in top if c != neck_branch]
-    elif len(arms) == 2:
-        minor = [c for c in shape.children[chest] if c not in arms]
-        neck_branch = max(minor, key=lambda c: shape.reach[c]) if minor else None
-    else:
+    pelvis, spine, legs = found
+    path = _chest_path(shape, spine)
+    chest = path[-1]
+    upper = _arms_and_neck(shape, skeleton, chest)
+    if upper is None:
         return {"pelvis": pelvis}
-    spine_joints = [p for p in path[:-1] if not shape.helper[p]]
-    if spine_joints:
-        out["spine_lower"] = spine_joints[0]
-        if len(spine_joints) >= 2:
-            out["spine_mid"] = spine_joints[max(1, len(spine_joints) // 2)]
+    arms, neck_branch = upper
+    out = {"pelvis": pelvis, "chest": chest}
+    out.update(_spine_roles(shape, path))
     if neck_branch is not None:
-        chain = [neck_branch]
-        k = neck_branch
-        while True:
-            kids = [c for c in shape.children[k] if not shape.helper[c]]
-            if len(kids) != 1:
-                break
-            k = kids[0]
-            chain.append(k)
-        heads = [c for c in chain if set(_plain_words(skeleton.names[c])) & _HEAD_WORDS]
-        head = heads[0] if heads else chain[-1]
-        out["head"] = head
-        necks = [c for c in chain[:chain.index(head)] if shape.seg[c] > 1e-6 * shape.diameter]
-        if necks:
-            out["neck"] = necks[0]
-    up, left = _frame_axes(shape, pelvis, chest, [])
-    centre = shape.rest[pelvis]
-    leg_kinds = (None, "thigh", "shin", "foot", "toe")
-    leg_roles = {}
-    if len(legs) == 2:
-        # first pass only to find the feet, whose direction tells forward from back
-        feet = []
-        for root in legs:
-            r = _limb_roles(shape, [root] + shape.follow(root), leg_kinds, centre, up)
-            feet += [r["foot"]] if "foot" in r else []
-        up, left = _frame_axes(shape, pelvis, chest, feet)
-        ll, lr = _assign_sides(shape, legs[0], legs[1], left)
-        for side, root in (("l", ll), ("r", lr)):
-            leg_roles[side] = _limb_roles(shape, [root] + shape.follow(root), leg_kinds, centre, up)
-    for side, rr in leg_roles.items():
-        for kind, jj in rr.items():
-            out[f"{kind}_{side}"] = jj
-    if len(arms) == 2:
-        al, ar = _assign_sides(shape, arms[0], arms[1], left)
-        for side, root in (("l", al), ("r", ar)):
-            chain = [root] + shape.follow(root)
-            found = _limb_roles(shape, chain, ("clavicle", "upper_arm", "forearm", "hand", None), shape.rest[chest], up)
-            for kind, jj in found.items():
-                out[f"{kind}_{side}"] = jj
+        out.update(_head_roles(shape, skeleton, neck_branch))
+    leg_roles, up, left = _leg_roles(shape, pelvis, chest, legs)
+    out.update(leg_roles)
+    out.update(_arm_roles(shape, chest, arms, up, left))
     # one joint, one role
     seen, clean = set(), {}
     for r in ROLES:
-        if r in out and out[r] not in seen and 0 <= out[r] < J:
+        if r in out and out[r] not in seen and 0 <= out[r] < len(skeleton):
             clean[r] = out[r]
             seen.add(out[r])
     return _drop_inconsistent(skeleton, clean)
