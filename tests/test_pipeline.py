@@ -623,8 +623,9 @@ def test_bad_settings_name_the_field(bad, field):
 def test_unknown_setting_and_ranges_that_do_not_fit(clips):
     with pytest.raises(ValueError, match="pain_decy"):
         PainSettings.from_dict({"pain_decy": 3.0})
-    with pytest.raises(ValueError, match="reaction_range"):
-        _run(clips, reaction_range=(1950, 5000))      # past the end of the clip
+    # past the end of the clip: the message states the clip's real span (3,070 frames at 100 fps)
+    with pytest.raises(ValueError, match=r"reaction_range.*frames 0 \.\. 3069 at 100 fps"):
+        _run(clips, reaction_range=(1950, 3070))
     with pytest.raises(ValueError, match="loop_range"):
         _run(clips, reaction_range=(1950, 3060), loop_range=(1000, 1200))   # before the hit
     with pytest.raises(ValueError, match="loop_range"):
@@ -678,3 +679,18 @@ def test_on_the_walks_skeleton_and_at_the_reactions_rate(clips):
 def test_clips_in_different_spaces_are_refused(clips):
     with pytest.raises(ValueError, match="different spaces"):
         pipeline.make_it_hurt(space.to_blender(clips["cmu"]), clips["boxing"])
+
+
+@pytest.mark.parametrize("fps", [30.0, 24.0, 25.0])
+def test_a_range_may_end_on_the_clips_last_frame(clips, fps):
+    """The boxing clip has frames 0 .. 3069 at 100 fps; a range ending there ends on the
+    last output frame at any output rate (rounding once took it past the end)."""
+    box = clips["boxing"]
+    last = box.num_frames - 1
+    r = pipeline.make_it_hurt(clips["cmu"], box, PainSettings(fps=fps, reaction_range=(1950, last)))
+    prepared = resample.resample(box, fps)
+    assert r.report.reaction_range[1] == prepared.num_frames - 1
+    assert r.report.reaction_range[0] == round(1950 * fps / 100.0)
+    walk = clips["cmu"]
+    w = pipeline.make_it_hurt(walk, box, PainSettings(fps=fps, walk_range=(200, walk.num_frames - 1)))
+    assert w.report.walk_range[1] == resample.resample(walk, fps).num_frames - 1

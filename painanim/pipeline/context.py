@@ -76,6 +76,6 @@ def prepare(walk: Motion, reaction: Motion, settings: PainSettings, prepared: tu
     rates index the settings' ranges) given ``prepared = same_space(...)``."""
     W, R, fps = prepared
     world = R.forward_kinematics()
-    ranges = choose_ranges(W, R, settings, fps, walk_fps=walk.fps, reaction_fps=reaction.fps, reaction_world=world)
+    ranges = choose_ranges(W, R, settings, fps, walk_source=walk, reaction_source=reaction, reaction_world=world)
     return Context(settings=settings, fps=fps, walk=W, reaction=R, reaction_world=world,
                    reaction_source_fps=reaction.fps, ranges=ranges, schedule=Schedule.from_settings(settings, fps))

@@ -65,23 +65,29 @@ def detect_hit(reaction: Motion, loop_first: int, world=None) -> int:
     return int(lo + np.argmax(drop[lo:hi]) - lag)
 
 
-def clip_range(value, name: str, src_fps: float, fps: float, num_frames: int) -> tuple:
-    """A settings range (source frames) at the output rate, checked against the clip."""
-    first, last = (to_fps(f, src_fps, fps) for f in value)
-    if not 0 <= first < last <= num_frames - 1:
+def clip_range(value, name: str, src_fps: float, fps: float, num_frames: int, src_frames: int) -> tuple:
+    """A settings range (source frames at ``src_fps`` of a clip of ``src_frames`` frames)
+    at the output rate, where the clip has ``num_frames`` frames: checked against the
+    clip's real span, then mapped to the nearest output frames (a range ending on the
+    clip's last frame ends on the last output frame, whatever the two rates)."""
+    if not 0 <= value[0] < value[1] <= src_frames - 1:
         raise ValueError(f"setting {name!r}: frames {list(value)} are not a range inside the clip "
-                         f"(frames 0 .. {int(round((num_frames - 1) * src_fps / fps))} at {src_fps:g} fps)")
+                         f"(frames 0 .. {src_frames - 1} at {src_fps:g} fps)")
+    first, last = (min(to_fps(f, src_fps, fps), num_frames - 1) for f in value)
+    if not first < last:
+        raise ValueError(f"setting {name!r}: frames {list(value)} (at {src_fps:g} fps) are less than one frame "
+                         f"apart at the output rate ({fps:g} fps)")
     return first, last
 
 
-def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, world) -> tuple:
+def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, world, src_frames: int) -> tuple:
     """``(r_first, r_last, l_first, l_last)``: the hit, the reaction's end, the loop."""
     if s.reaction_range is not None:
-        r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames)
+        r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames, src_frames)
     else:
         r_first, r_last = None, R.num_frames - 1
     if s.loop_range is not None:
-        l_first, l_last = clip_range(s.loop_range, "loop_range", src_fps, fps, R.num_frames)
+        l_first, l_last = clip_range(s.loop_range, "loop_range", src_fps, fps, R.num_frames, src_frames)
     else:
         search = (r_first + int(round(1.0 * fps)) if r_first is not None else None, r_last + 1)
         l_first, l_last = motiongraph.longest_stationary_stretch(R, search=search, world=world)
@@ -102,10 +108,10 @@ def _loop_reference(R: Motion, l_first: int, l_last: int, fps: float, world) -> 
     return l_first + int(np.argmax(still))
 
 
-def _walk_ranges(W: Motion, s: PainSettings, src_fps: float, fps: float) -> tuple:
+def _walk_ranges(W: Motion, s: PainSettings, src_fps: float, fps: float, src_frames: int) -> tuple:
     """``(first, last, start, cycle)`` of the walk."""
     if s.walk_range is not None:
-        w_first, w_last = clip_range(s.walk_range, "walk_range", src_fps, fps, W.num_frames)
+        w_first, w_last = clip_range(s.walk_range, "walk_range", src_fps, fps, W.num_frames, src_frames)
         w_start = w_first
     else:
         w_first, w_last = _walk.walking_range(W)
@@ -116,13 +122,15 @@ def _walk_ranges(W: Motion, s: PainSettings, src_fps: float, fps: float) -> tupl
     return w_first, w_last, w_start, cycle
 
 
-def choose_ranges(W: Motion, R: Motion, s: PainSettings, fps: float, *, walk_fps: float, reaction_fps: float,
+def choose_ranges(W: Motion, R: Motion, s: PainSettings, fps: float, *, walk_source: Motion, reaction_source: Motion,
                   reaction_world) -> Ranges:
     """The :class:`Ranges` of the prepared clips ``W`` and ``R`` (output rate); the
-    settings' ranges are in source frames at ``walk_fps`` / ``reaction_fps``.  Raises
-    ValueError naming the setting when a range does not fit.  Mutates nothing."""
-    r_first, r_last, l_first, l_last = _reaction_ranges(R, s, reaction_fps, fps, reaction_world)
+    settings' ranges are in frames of ``walk_source`` / ``reaction_source`` (the clips as
+    given, at their own rates).  Raises ValueError naming the setting when a range does
+    not fit.  Mutates nothing."""
+    r_first, r_last, l_first, l_last = _reaction_ranges(R, s, reaction_source.fps, fps, reaction_world,
+                                                        reaction_source.num_frames)
     ref = _loop_reference(R, l_first, l_last, fps, reaction_world)
-    w_first, w_last, w_start, cycle = _walk_ranges(W, s, walk_fps, fps)
+    w_first, w_last, w_start, cycle = _walk_ranges(W, s, walk_source.fps, fps, walk_source.num_frames)
     return Ranges(reaction_first=r_first, reaction_last=r_last, loop_first=l_first, loop_last=l_last,
                   loop_reference=ref, walk_first=w_first, walk_last=w_last, walk_start=w_start, walk_cycle=cycle)
