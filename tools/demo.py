@@ -31,7 +31,8 @@ def main() -> int:
     argv = ["bake", "--walk", str(SAMPLES / "walk_cmu_131_01.bvh"),
             "--reaction", str(SAMPLES / "reaction_boxing_hit_fall_getup.bvh"),
             "--out", str(out / "demo.blend"), "--report", str(out / "report.json"),
-            "--contact-sheet", str(out / "contact_sheet.png")]
+            "--contact-sheet", str(out / "contact_sheet.png"),
+            "--overwrite"]           # a second `make demo` replaces the first one's files
     if not args.no_movie:
         argv += ["--preview", str(out / "demo.mp4")]
     code = cli.cli_main(argv)
