@@ -32,4 +32,4 @@ Mutation
 """
 
 __all__ = ["bvh", "quat", "motion", "space", "pose", "resample", "curves", "blend", "ik", "motiongraph", "roles",
-           "retarget", "settings", "pipeline"]
+           "events", "retarget", "settings", "pipeline", "report"]

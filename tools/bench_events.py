@@ -1,0 +1,55 @@
+"""Bench of the reaction analysis (called by tools/bench.py; also runs standalone).
+
+``python tools/bench_events.py`` (numpy only).  ``events.analyze`` on the longest
+LaFAN1 take in tests/data (102 s at 30 fps, 22 joints) and on a 165 s take made of it
+and its first 63 s (the length the reaction issue names), best of 3.  Target: < 1 s
+for the 165 s take.  ``run()`` prints the figures and returns True when it holds.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+TAKE = ROOT / "tests" / "data" / "lafan1" / "fallAndGetUp3_subject1.bvh"
+TARGET_S = 1.0
+
+
+def _best(fn, n=3):
+    best, out = None, None
+    for _ in range(n):
+        t = time.perf_counter()
+        out = fn()
+        dt = time.perf_counter() - t
+        best = dt if best is None else min(best, dt)
+    return best, out
+
+
+def run() -> bool:
+    from painanim import bvh, events, space
+    from painanim.motion import concat
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bvh.BvhWarning)
+        take = space.to_blender(bvh.read(TAKE))
+    long_take = concat([take, take.frames(0, int(63 * take.fps))])
+    ok = True
+    for name, m in (("102 s LaFAN1 take", take), ("165 s take", long_take)):
+        dt, evs = _best(lambda m=m: events.analyze(m))
+        kinds = {k: sum(e.kind == k for e in evs) for k in events.KINDS}
+        met = dt < TARGET_S or name != "165 s take"
+        ok &= met
+        print(f"events.analyze, {name} ({m.num_frames:,} frames x {len(m.skeleton)} joints): {dt:.3f} s "
+              f"(target < {TARGET_S:g} s for 165 s: {'ok' if met else 'MISSED'}); "
+              + ", ".join(f"{v} {k}" for k, v in kinds.items()))
+    return ok
+
+
+if __name__ == "__main__":
+    sys.exit(0 if run() else 1)
