@@ -21,7 +21,8 @@ import time
 
 from ..painanim import pipeline
 from ..painanim.settings import PainSettings
-from . import nla, scene
+from . import nla, readback, scene
+from .rig import rig_from_armature
 
 HAND_TRACK = "hand"
 
@@ -38,8 +39,8 @@ def read_clip(ob, action, rig, context):
     f0, f1 = int(round(lo)), int(round(hi))
     if f1 <= f0:
         raise BakeError(f"action {action.name!r} has fewer than two frames")
-    motion = scene.read_motion(ob, action, None, rig=rig, frame_range=(f0, f1), fps=scene.scene_fps(context.scene))
-    if not scene.animates_bones(action, rig.skeleton.names):
+    motion = readback.read_motion(ob, action, None, rig=rig, frame_range=(f0, f1), fps=scene.scene_fps(context.scene))
+    if not readback.animates_bones(action, rig.skeleton.names):
         raise BakeError(f"action {action.name!r} does not animate the bones of {ob.name!r}; import it onto "
                         f"this armature first (Import BVH with Target: Active Armature)")
     return f0, motion
@@ -76,7 +77,7 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     if ob is None or ob.type != "ARMATURE":
         raise BakeError("the active object must be an armature")
     t0 = time.perf_counter()
-    rig = scene.rig_from_armature(ob)
+    rig = rig_from_armature(ob)
     _, walk = read_clip(ob, walk_action, rig, context)
     _, reaction = read_clip(ob, reaction_action, rig, context)
     s = settings or PainSettings(fps=scene.scene_fps(context.scene))

@@ -3,7 +3,7 @@
 
 The file is parsed by the numpy core (``painanim.bvh``), converted to Blender space
 explicitly (``painanim.space.to_blender``: axes as options, scale given or guessed),
-optionally resampled, and baked through :mod:`.scene`.  Nothing in the scene changes
+optionally resampled, and keyed through :mod:`.rig` and :mod:`.keys`.  Nothing in the scene changes
 until the file has parsed; if anything fails later, what was created is removed.
 """
 
@@ -14,7 +14,8 @@ import os
 import bpy
 
 from ..painanim import bvh, pose, resample, space
-from . import scene
+from . import keys, scene
+from .rig import MAX_NAME_BYTES, blender_names, build_armature, rig_from_armature
 
 FPS_MODES = (
     ("KEEP", "One Key per Frame", "One key per BVH frame, whatever the scene's frame rate"),
@@ -33,11 +34,11 @@ def read_blender_motion(filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y
 def _fit_bone_names(ch, name, report):
     """Joint names too long for Blender bones (63 bytes) are clipped and kept unique, as
     Blender's importer ends up with; says which."""
-    fitted = scene.blender_names(ch.skeleton.names)
+    fitted = blender_names(ch.skeleton.names)
     changed = [(a, b) for a, b in zip(ch.skeleton.names, fitted) if a != b]
     if changed:
         ch.skeleton.names = fitted
-        report({"WARNING"}, f"{name}: {len(changed)} joint names are longer than Blender's {scene.MAX_NAME_BYTES}-byte "
+        report({"WARNING"}, f"{name}: {len(changed)} joint names are longer than Blender's {MAX_NAME_BYTES}-byte "
                             f"limit and were shortened: " + ", ".join(b for _, b in changed[:6])
                             + (" ..." if len(changed) > 6 else ""))
 
@@ -85,7 +86,7 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     old = _frame_settings(sc)
     try:
         skeleton = (motion or space.to_blender(ch.rest_motion(), factor, axis_forward, axis_up)).skeleton
-        ob, rig = scene.build_armature(context, skeleton, name)
+        ob, rig = build_armature(context, skeleton, name)
         created_ob, created_arm = ob, ob.data
         file_modes = {n: "QUATERNION" if rotation_mode == "QUATERNION" else (o or "XYZ")
                       for n, o in zip(skeleton.names, skeleton.rot_orders)}
@@ -95,22 +96,22 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
             in_rig = [rig.skeleton.names.index(n) for n in skeleton.names]
             locs, rots = pose.bone_channels(ch, space.axis_conversion(axis_forward, axis_up, "Y", "Z"), factor,
                                             rig.rest_q[in_rig], [file_modes[n] for n in skeleton.names])
-            curves, values, groups = scene.pose_curves(
+            curves, values, groups = keys.pose_curves(
                 rig.skeleton.names, [(in_rig[j], v) for j, v in locs],
                 sorted(((in_rig[j], v) for j, v in rots), key=lambda item: item[0]), modes)
-            action, _slot = scene.write_pose_curves(ob, rig, curves, values, groups, ch.num_frames,
+            action, _slot = keys.write_pose_curves(ob, rig, curves, values, groups, ch.num_frames,
                                                     action_name=action_name or name, frame_start=frame_start,
                                                     rotation_mode=modes, owned=False, handles=False)
             num_frames, fps = ch.num_frames, ch.fps
         else:
-            action, _slot = scene.write_motion(ob, motion, rig, action_name=action_name or name,
+            action, _slot = keys.write_motion(ob, motion, rig, action_name=action_name or name,
                                                frame_start=frame_start, rotation_mode=modes, owned=False,
                                                handles=False)
             num_frames, fps = motion.num_frames, motion.fps
         created_action = action
         action["painanim_source"] = os.path.basename(os.fspath(filepath))
         if cyclic:
-            scene.make_cyclic(action)
+            keys.make_cyclic(action)
         if fps_mode == "SET_SCENE":
             scene.set_scene_fps(sc, fps)
         if update_scene_range:
@@ -183,7 +184,7 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
 
     if ob.type != "ARMATURE":
         raise ValueError(f"{ob.name!r} is not an armature")
-    rig = scene.rig_from_armature(ob)
+    rig = rig_from_armature(ob)
     try:
         src_map = _roles.detect(motion.skeleton, roles or None)
         dst_map = _roles.detect(rig.skeleton, target_roles or None)
@@ -198,12 +199,12 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
         if w.startswith(retarget.UNMATCHED_PREFIX):
             unmatched = w[len(retarget.UNMATCHED_PREFIX):].split(", ")
     sc = context.scene
-    action, _slot = scene.write_motion(ob, on_rig, rig, action_name=action_name or name, frame_start=frame_start,
+    action, _slot = keys.write_motion(ob, on_rig, rig, action_name=action_name or name, frame_start=frame_start,
                                        rotation_mode="KEEP", assign=False, owned=False,
                                        handles=False)
     action["painanim_source"] = os.path.basename(os.fspath(filepath))
     if cyclic:
-        scene.make_cyclic(action)
+        keys.make_cyclic(action)
     if fps_mode == "SET_SCENE":
         scene.set_scene_fps(sc, motion.fps)
     if update_scene_range:

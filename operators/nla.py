@@ -1,7 +1,7 @@
 """The NLA tracks PainAnim owns on an armature: writing them, finding them, removing them.
 
 A bake writes one action, slot, track and strip per stage (:class:`Layer`), each action
-marked with the owner property (:data:`.scene.OWNER_KEY`) and each track named
+marked with the owner property (:data:`.keys.OWNER_KEY`) and each track named
 ``PainAnim: <stage>``.  A track is PainAnim's only when both hold, so a user's own
 tracks and actions are never touched.  The object's active action, which Blender
 evaluates on top of the NLA, is set aside while PainAnim's tracks are there and
@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import bpy
 
 from ..painanim.motion import Motion
-from .scene import OWNER_KEY, OWNER_VALUE, Rig, write_motion
+from .keys import OWNER_KEY, OWNER_VALUE, write_motion
+from .rig import Rig
 
 TRACK_PREFIX = "PainAnim: "
 SAVED_ACTION_KEY = "painanim_saved_action"

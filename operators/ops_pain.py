@@ -1,11 +1,12 @@
-"""PainAnim's operators (thin: gather settings, call the core, hand arrays to .scene)."""
+"""PainAnim's operators (thin: gather settings, call the core, hand arrays to .keys and .nla)."""
 
 from __future__ import annotations
 
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import bake, nla, props, scene
+from . import bake, keys, nla, props, scene
+from .rig import rig_from_armature
 
 REGION_ITEMS = (
     ("right_arm", "Right Arm", "Clavicle to fingertips of the right arm"),
@@ -118,12 +119,12 @@ class _TwoClips:
         for n, a in zip((self.action_a, self.action_b), acts):
             if a is None:
                 raise bake.BakeError(f"no action named {n!r}")
-        rig = scene.rig_from_armature(ob)
+        rig = rig_from_armature(ob)
         (_, a), (_, b) = (bake.read_clip(ob, act, rig, context) for act in acts)
         return ob, rig, a, b
 
     def _write(self, context, ob, rig, motion, default_name):
-        action, _slot = scene.write_motion(ob, motion, rig, action_name=self.result_name or default_name,
+        action, _slot = keys.write_motion(ob, motion, rig, action_name=self.result_name or default_name,
                                            frame_start=context.scene.frame_start, rotation_mode="KEEP")
         return action
 
@@ -249,7 +250,7 @@ class PAINANIM_OT_build_hurt_loop(bpy.types.Operator):
         try:
             if act is None:
                 raise bake.BakeError(f"no action named {name!r}")
-            rig = scene.rig_from_armature(ob)
+            rig = rig_from_armature(ob)
             f0, m = bake.read_clip(ob, act, rig, context)
             n = max(2, int(round(self.seconds * m.fps)))
             first = last = None
@@ -258,7 +259,7 @@ class PAINANIM_OT_build_hurt_loop(bpy.types.Operator):
             loop, rep = motiongraph.synthesize_loop(m, n, first=first, last=last, seed=self.seed)
         except (bake.BakeError, ValueError) as exc:
             return _fail(self, exc)
-        out, _slot = scene.write_motion(ob, loop, rig, action_name=self.result_name or f"{name} loop",
+        out, _slot = keys.write_motion(ob, loop, rig, action_name=self.result_name or f"{name} loop",
                                         frame_start=context.scene.frame_start, rotation_mode="KEEP")
         self.report({"INFO"}, f"Hurt loop: {n} frames from frames {rep.first}-{rep.last}, graph {rep.nodes} nodes / "
                               f"{rep.edges} edges, {rep.transitions_used} transitions, in {out.name}")
@@ -304,7 +305,7 @@ class PAINANIM_OT_set_impact_from_cursor(bpy.types.Operator):
 def _head_bone(ob):
     from ..painanim import roles
 
-    rig = scene.rig_from_armature(ob)
+    rig = rig_from_armature(ob)
     return roles.detect(rig.skeleton).joint_of("head")
 
 

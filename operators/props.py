@@ -46,10 +46,10 @@ OUTPUT_ITEMS = (
 
 def _animates_this_armature(self, action):
     """Offer only actions that animate this armature's bones."""
-    from . import scene
+    from .readback import animates_bones
 
     ob = self.id_data
-    return ob is not None and ob.type == "ARMATURE" and scene.animates_bones(action, ob.data.bones.keys())
+    return ob is not None and ob.type == "ARMATURE" and animates_bones(action, ob.data.bones.keys())
 
 
 class PAINANIM_PG_stage(bpy.types.PropertyGroup):

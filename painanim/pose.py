@@ -112,7 +112,7 @@ def euler_from_quat(w, x, y, z, mode: str) -> np.ndarray:
     """Blender ``rotation_euler`` values ``(F, G, 3)`` (X, Y, Z) for rotation mode ``mode``.
 
     ``w, x, y, z (F, ...)`` unit quaternions, frames along axis 0, any float dtype
-    (float32 for the importer, float64 for the general route in operators.scene).  Blender's mode "ABC"
+    (float32 for the importer, float64 for the general route in operators.keys).  Blender's mode "ABC"
     means ``R = R_C R_B R_A``.  Continuous along frames: of the two Euler solutions each
     frame takes the one nearer the previous frame (as Blender's ``to_euler(mode,
     compat)``), and angles are unwrapped by whole turns.  Same formulas as

@@ -44,7 +44,7 @@ class _Blender:
         self.module_name = ADDON_MODULE
 
     def sub(self, name):
-        """A submodule of the enabled extension, e.g. ``bl.sub("operators.scene")``."""
+        """A submodule of the enabled extension, e.g. ``bl.sub("operators.keys")``."""
         import importlib
 
         return importlib.import_module(f"{ADDON_MODULE}.{name}")

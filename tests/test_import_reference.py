@@ -10,6 +10,7 @@ Then the same through our operator ``painanim.import_bvh``.
 import numpy as np
 import pytest
 from conftest import all_bvh_files
+from evaluated import evaluated_heads
 
 from painanim import bvh, quat, space
 from painanim.motion import reorder_joints
@@ -24,8 +25,7 @@ def _core_positions(path, scale=1.0):
 
 
 def _heads_by_name(bl, ob, names, frames):
-    scene_mod = bl.sub("operators.scene")
-    heads = scene_mod.evaluated_heads(bl.bpy.context, ob, frames)
+    heads = evaluated_heads(bl.bpy.context, ob, frames)
     order = [ob.pose.bones.find(n) for n in names]
     assert min(order) >= 0, "a joint has no bone of the same name"
     return heads[:, order]
@@ -63,9 +63,9 @@ def test_our_operator_matches_core(bl, path, rotation_mode):
     assert err <= TOL * motion.figure_height(), f"{path.name}: max error {err:.3g}"
 
 
-def _curve_arrays(scene_mod, action, slot):
+def _curve_arrays(keys, action, slot):
     out = {}
-    for fc in scene_mod.channelbag_for(action, slot).fcurves:
+    for fc in keys.channelbag_for(action, slot).fcurves:
         kp = fc.keyframe_points
         co = np.empty(2 * len(kp), dtype=np.float32)
         kp.foreach_get("co", co)
@@ -78,26 +78,27 @@ def _curve_arrays(scene_mod, action, slot):
 def test_import_writes_what_the_motion_route_writes(bl, path, rotation_mode):
     """The operator keys a new armature straight from the channel values (painanim.pose,
     float32); writing the same clip through the general route (core Motion ->
-    scene.write_motion, float64) onto the same armature gives the same curves: same
+    keys.write_motion, float64) onto the same armature gives the same curves: same
     paths and key times, rotations within 2e-5 rad, locations within 1e-6 relative."""
     bpy = bl.bpy
-    scene_mod = bl.sub("operators.scene")
+    rigs = bl.sub("operators.rig")
+    keys = bl.sub("operators.keys")
     importer = bl.sub("operators.bvh_import")
     assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
                                        rotation_mode=rotation_mode) == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
     ad = ob.animation_data
-    ours = _curve_arrays(scene_mod, ad.action, ad.action_slot)
+    ours = _curve_arrays(keys, ad.action, ad.action_slot)
     motion, _, _ = importer.read_blender_motion(path, scale=1.0, report=lambda *a: None)
-    rig = scene_mod.rig_from_armature(ob)
+    rig = rigs.rig_from_armature(ob)
     # The file's exact offsets (as the importer's own Rig has), not matrix_local's float32.
     rig.skeleton = reorder_joints(motion, rig.skeleton.names).skeleton
     names = rig.skeleton.names
     locations = [names.index(motion.skeleton.names[j]) for j in range(len(motion.skeleton))
                  if motion.skeleton.position_channels[j]]
-    action, slot = scene_mod.write_motion(ob, motion, rig, action_name="reference", rotation_mode="KEEP",
+    action, slot = keys.write_motion(ob, motion, rig, action_name="reference", rotation_mode="KEEP",
                                           assign=False, locations=locations)
-    ref = _curve_arrays(scene_mod, action, slot)
+    ref = _curve_arrays(keys, action, slot)
     assert sorted(ours) == sorted(ref)
     for key in ours:
         assert np.array_equal(ours[key][:, 0], ref[key][:, 0])
@@ -176,7 +177,7 @@ def test_joint_names_too_long_for_blender_are_clipped_like_blenders_importer(bl,
     from clips import SAMPLES
 
     bpy = bl.bpy
-    scene_mod = bl.sub("operators.scene")
+    rigs = bl.sub("operators.rig")
     walk = (SAMPLES / "walk_cmu_131_01.bvh").read_text()
     long_ascii = (walk.replace("JOINT LeftKnee", "JOINT " + "N" * 70 + "_left")
                       .replace("JOINT RightKnee", "JOINT " + "N" * 70 + "_right"))
@@ -185,7 +186,7 @@ def test_joint_names_too_long_for_blender_are_clipped_like_blenders_importer(bl,
         path.write_text(text, encoding="utf-8")
         motion, pos = _core_positions(path)
         frames = np.arange(0, motion.num_frames, 10)
-        names = scene_mod.blender_names(motion.skeleton.names)
+        names = rigs.blender_names(motion.skeleton.names)
         assert all(len(n.encode("utf-8")) <= 63 for n in names)
         assert sum(a != b for a, b in zip(names, motion.skeleton.names)) == (2 if blender_too else 1)
         bpy.ops.wm.read_homefile(use_empty=True)
@@ -223,9 +224,9 @@ def test_two_figures_import_as_blenders_importer_does(bl, tmp_path):
         assert sorted(b.name for b in ob.data.bones if b.parent is None) == ["Hips", "Hips2"]
         err = np.abs(_heads_by_name(bl, ob, motion.skeleton.names, frames + 1) - pos[frames]).max()
         assert err <= TOL * motion.figure_height(), (mode, err)
-    scene_mod = bl.sub("operators.scene")
+    rigs = bl.sub("operators.rig")
     with pytest.raises(ValueError, match="2 root bones"):
-        scene_mod.rig_from_armature(ob)
+        rigs.rig_from_armature(ob)
     action = ob.animation_data.action
     ob.painanim.walk_action = ob.painanim.reaction_action = action
     tracks, actions = len(ob.animation_data.nla_tracks), len(bpy.data.actions)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from bvh_fixtures import BAD, GOOD
 from conftest import SAMPLES, mocap
+from evaluated import evaluated_heads
 
 from painanim import bvh, space
 
@@ -78,7 +79,7 @@ def test_resample_to_scene_rate(bl):
     assert int(hi - lo + 1) == int((m.num_frames - 1) / m.fps * 30 + 1e-6) + 1
     # Every 4th source frame is a key frame at 30 fps: same pose.
     ref = space.to_blender(m).world_positions()
-    heads = bl.sub("operators.scene").evaluated_heads(bpy.context, ob, [1, 11, 101])
+    heads = evaluated_heads(bpy.context, ob, [1, 11, 101])
     order = [ob.pose.bones.find(n) for n in m.skeleton.names]
     assert np.abs(heads[:, order] - ref[[0, 40, 400]]).max() < 1e-4 * 1.7
 
@@ -175,20 +176,21 @@ def test_several_files_with_a_bad_one_change_nothing(bl, tmp_path):
 
 def test_loop_option_repeats_the_clip(bl, tmp_path):
     bpy = bl.bpy
-    scene_mod = bl.sub("operators.scene")
+    keys = bl.sub("operators.keys")
+    readback = bl.sub("operators.readback")
     path = SAMPLES / "walk_cmu_131_01.bvh"
     assert bpy.ops.painanim.import_bvh(filepath=str(path), use_cyclic=True) == {"FINISHED"}
     ad = bpy.context.view_layer.objects.active.animation_data
-    cb = scene_mod.channelbag_for(ad.action, ad.action_slot)
+    cb = keys.channelbag_for(ad.action, ad.action_slot)
     assert all([m.type for m in fc.modifiers] == ["CYCLES"] for fc in cb.fcurves)
     lo, hi = ad.action.frame_range
     for fc in list(cb.fcurves)[:6]:
         assert abs(fc.evaluate(hi + 3) - fc.evaluate(lo + 3)) < 1e-6
     # Reading the clip back (as a bake does) sees the keys themselves.
     ob = bpy.context.view_layer.objects.active
-    looped = scene_mod.read_motion(ob)
+    looped = readback.read_motion(ob)
     assert bpy.ops.painanim.import_bvh(filepath=str(path)) == {"FINISHED"}
-    plain = scene_mod.read_motion(bpy.context.view_layer.objects.active)
+    plain = readback.read_motion(bpy.context.view_layer.objects.active)
     np.testing.assert_array_equal(looped.rotations, plain.rotations)
 
 

@@ -10,6 +10,7 @@ pose, its own action and its NLA track are untouched.
 import numpy as np
 import pytest
 from conftest import mocap
+from evaluated import evaluated_heads
 from test_retarget import check
 from test_roles import rigify_like
 
@@ -19,8 +20,9 @@ from painanim import bvh, space
 def _build_rig(bl, seed=7):
     bpy = bl.bpy
     skel = rigify_like(45.0)
-    scene = bl.sub("operators.scene")
-    ob, _ = scene.build_armature(bpy.context, skel, "Rig")
+    rigs = bl.sub("operators.rig")
+    keys = bl.sub("operators.keys")
+    ob, _ = rigs.build_armature(bpy.context, skel, "Rig")
     rng = np.random.default_rng(seed)
     bpy.ops.object.mode_set(mode="EDIT")
     for eb in ob.data.edit_bones:
@@ -36,8 +38,8 @@ def _build_rig(bl, seed=7):
         pb.rotation_mode = "XYZ"     # the user's rig animates in Euler: it must stay so
     # The user's own animation: an action and an NLA track.
     ad = ob.animation_data_create()
-    act, slot, cb = scene.new_action("My pose", ob.name, owned=False)
-    scene.write_curves(cb, [('pose.bones["jaw"].rotation_euler', 0)], np.array([1.0, 10.0]), np.array([[0.0], [0.3]]))
+    act, slot, cb = keys.new_action("My pose", ob.name, owned=False)
+    keys.write_curves(cb, [('pose.bones["jaw"].rotation_euler', 0)], np.array([1.0, 10.0]), np.array([[0.0], [0.3]]))
     ad.action, ad.action_slot = act, slot
     t = ad.nla_tracks.new()
     t.name = "My track"
@@ -56,7 +58,8 @@ def _state(ob):
 @pytest.mark.parametrize("clip", ["cmu/cmu_131_01_start_walk_stop.bvh", "assimp/boxing_hit_stagger_fall_getup.bvh"])
 def test_retarget_onto_active_armature(bl, capfd, clip):
     bpy = bl.bpy
-    scene = bl.sub("operators.scene")
+    rigs = bl.sub("operators.rig")
+    readback = bl.sub("operators.readback")
     ob = _build_rig(bl)
     before = _state(ob)
     path = mocap(clip)
@@ -67,8 +70,8 @@ def test_retarget_onto_active_armature(bl, capfd, clip):
     out = capfd.readouterr().out
     assert "jaw" in out and "keep their rest pose" in out     # unmatched bones are reported
     act = bpy.data.actions["clip"]
-    rig = scene.rig_from_armature(ob)
-    motion = scene.read_motion(ob, act, rig=rig)
+    rig = rigs.rig_from_armature(ob)
+    motion = readback.read_motion(ob, act, rig=rig)
     src = space.to_blender(bvh.read(path))
     motion = motion.replace(fps=src.fps)
     # Same checks as the core retarget: feet on the floor, head above the pelvis, ground
@@ -78,7 +81,7 @@ def test_retarget_onto_active_armature(bl, capfd, clip):
     ob.animation_data.action = act
     ob.animation_data.action_slot = act.slots[0]
     frames = np.arange(0, motion.num_frames, 25)
-    heads = scene.evaluated_heads(bpy.context, ob, frames + 1)
+    heads = evaluated_heads(bpy.context, ob, frames + 1)
     order = [ob.pose.bones.find(n) for n in rig.skeleton.names]
     assert np.abs(heads[:, order] - motion.world_positions()[frames]).max() < 1e-4 * 1.8
 

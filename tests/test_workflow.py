@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 from conftest import SAMPLES, mocap
+from evaluated import evaluated_heads
 
 # ---------------------------------------------------------------------------------
 # helpers
@@ -59,10 +60,10 @@ def _load(bl):
 def _core_result(bl, ob):
     """The core's make_it_hurt on the same inputs the operator used."""
     bpy = bl.bpy
-    scene = bl.sub("operators.scene")
+    rigs = bl.sub("operators.rig")
     bake = bl.sub("operators.bake")
     props = bl.sub("operators.props")
-    rig = scene.rig_from_armature(ob)
+    rig = rigs.rig_from_armature(ob)
     p = ob.painanim
     _, walk = bake.read_clip(ob, p.walk_action, rig, bpy.context)
     rf0, reaction = bake.read_clip(ob, p.reaction_action, rig, bpy.context)
@@ -127,12 +128,11 @@ def test_bake_lays_out_one_owned_track_per_stage(bl, baked):
 def test_evaluated_pose_equals_core_result(bl, baked):
     ob, _ = baked
     bpy = bl.bpy
-    scene = bl.sub("operators.scene")
     rig, result = _core_result(bl, ob)
     ref = result.motion.world_positions()
     F = result.motion.num_frames
     frames = np.arange(F)
-    heads = scene.evaluated_heads(bpy.context, ob, frames + 1)
+    heads = evaluated_heads(bpy.context, ob, frames + 1)
     order = [ob.pose.bones.find(n) for n in rig.skeleton.names]
     height = result.motion.figure_height()
     err = np.abs(heads[:, order] - ref).max()
@@ -142,15 +142,14 @@ def test_evaluated_pose_equals_core_result(bl, baked):
 def test_muting_a_track_changes_exactly_that_stage(bl, baked):
     ob, _ = baked
     bpy = bl.bpy
-    scene = bl.sub("operators.scene")
     stages = {s.name: (s.frame_start, s.frame_end) for s in ob.painanim.stages}
     F = max(e for _, e in stages.values())
     frames = np.arange(1, F + 1)
-    full = scene.evaluated_heads(bpy.context, ob, frames)
+    full = evaluated_heads(bpy.context, ob, frames)
     for stage in ("hurt_loop", "hand"):
         track = ob.animation_data.nla_tracks[f"PainAnim: {stage}"]
         track.mute = True
-        muted = scene.evaluated_heads(bpy.context, ob, frames)
+        muted = evaluated_heads(bpy.context, ob, frames)
         track.mute = False
         if stage == "hand":
             lo, hi = stages["hand_reach"][0], stages["hand_release"][1]
@@ -259,10 +258,11 @@ def test_partial_blend_walk_and_wave(bl):
     res = bpy.ops.painanim.partial_blend(action_a="walk", action_b="wave", regions={"right_arm"}, blend_frames=5,
                                          result_name="walk and wave")
     assert res == {"FINISHED"}
-    scene = bl.sub("operators.scene")
-    rig = scene.rig_from_armature(ob)
-    out = scene.read_motion(ob, bpy.data.actions["walk and wave"], rig=rig)
-    w = scene.read_motion(ob, bpy.data.actions["walk"], rig=rig)
+    rigs = bl.sub("operators.rig")
+    readback = bl.sub("operators.readback")
+    rig = rigs.rig_from_armature(ob)
+    out = readback.read_motion(ob, bpy.data.actions["walk and wave"], rig=rig)
+    w = readback.read_motion(ob, bpy.data.actions["walk"], rig=rig)
     hand = rig.skeleton.index("Hand_R")
     shoulder = rig.skeleton.index("UpperArm_R")
     pos = out.world_positions()

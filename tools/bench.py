@@ -24,6 +24,7 @@ import numpy as np
 
 REPO = blender_env.REPO
 WALK = REPO / "sample_bvh" / "walk_cmu_131_01.bvh"
+sys.path.insert(0, str(REPO / "tests"))  # evaluated.py: the tests' evaluated bone heads
 
 
 def long_bvh(path: Path, frames: int) -> Path:
@@ -62,7 +63,8 @@ def row(name, ours, theirs, target):
 def bench_import(tmp: Path) -> bool:
     import bpy
 
-    scene = blender_env.sub("operators.scene")
+    from evaluated import evaluated_heads
+
     path = long_bvh(tmp, 10_000)
     print(f"Blender {bpy.app.version_string} (bpy module), numpy {np.__version__}")
 
@@ -88,8 +90,8 @@ def bench_import(tmp: Path) -> bool:
     bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0)
     mine = bpy.context.view_layer.objects.active
     frames = list(range(1, 10_001, 500))
-    a = scene.evaluated_heads(bpy.context, ref, frames)
-    b = scene.evaluated_heads(bpy.context, mine, frames)
+    a = evaluated_heads(bpy.context, ref, frames)
+    b = evaluated_heads(bpy.context, mine, frames)
     order = [mine.pose.bones.find(pb.name) for pb in ref.pose.bones]
     err = float(np.abs(a - b[:, order]).max())
     print(f"  same poses: max bone-head difference {err:.2e} (file units)")
@@ -102,8 +104,8 @@ def _import_phases(path: Path) -> str:
     import bpy
 
     bvh_import = blender_env.sub("operators.bvh_import")
-    phases = {"parse": (bvh_import.bvh, "read_channels"), "armature": (bvh_import.scene, "build_armature"),
-              "pose": (bvh_import.pose, "bone_channels"), "keys": (bvh_import.scene, "write_pose_curves")}
+    phases = {"parse": (bvh_import.bvh, "read_channels"), "armature": (bvh_import, "build_armature"),
+              "pose": (bvh_import.pose, "bone_channels"), "keys": (bvh_import.keys, "write_pose_curves")}
     best = {}
     originals = {name: getattr(mod, fn) for name, (mod, fn) in phases.items()}
 
@@ -139,16 +141,17 @@ def bench_bake() -> bool:
 
     from painanim import bvh, space
 
-    scene = blender_env.sub("operators.scene")
+    rigs = blender_env.sub("operators.rig")
+    keys = blender_env.sub("operators.keys")
     m = space.to_blender(bvh.read(WALK))
     reps = -(-10_000 // m.num_frames)
     m = m.replace(translations=np.concatenate([m.translations] * reps)[:10_000],
                   rotations=np.concatenate([m.rotations] * reps)[:10_000])
     bpy.ops.wm.read_homefile(use_empty=True)
-    ob, rig = scene.build_armature(bpy.context, m.skeleton, "Bench")
+    ob, rig = rigs.build_armature(bpy.context, m.skeleton, "Bench")
 
     def ours():
-        act, _ = scene.write_motion(ob, m, rig, action_name="bench", rotation_mode="QUATERNION")
+        act, _ = keys.write_motion(ob, m, rig, action_name="bench", rotation_mode="QUATERNION")
         return act
 
     t_ours, _ = best_of(ours)

@@ -74,7 +74,8 @@ def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:
     result of ``frames_wanted`` frames."""
     import bpy
 
-    scene_mod = blender_env.sub("operators.scene")
+    rigs = blender_env.sub("operators.rig")
+    keys = blender_env.sub("operators.keys")
     nla = blender_env.sub("operators.nla")
     bake = blender_env.sub("operators.bake")
     ik = blender_env.sub("painanim.ik")
@@ -83,7 +84,7 @@ def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:
     p = ob.painanim
     stages = {s.name: (s.frame_start, s.frame_end) for s in p.stages}
     f0, f1 = stages["hand_reach"][0], stages["hand_release"][1]
-    rig = scene_mod.rig_from_armature(ob)
+    rig = rigs.rig_from_armature(ob)
     from_props = blender_env.sub("operators.props")
     rf0 = int(round(p.reaction_action.frame_range[0]))
     settings = from_props.to_pain_settings(p, 30.0, reaction_frame0=rf0)
@@ -99,9 +100,9 @@ def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:
         r = ik.reach_hand(base, reach.target, reach.weight, hand=reach.side, bump=reach.bump)
         layer = nla.Layer("hand", r.motion, f0 - 1, f1 - 1, joints=list(result.hand_joints),
                           locations=[], hold=False)
-        act, _ = scene_mod.write_motion(ob, layer.motion.frames(layer.first, layer.last + 1), rig,
-                                        action_name="bench hand", frame_start=f0, rotation_mode="KEEP",
-                                        assign=False, joints=layer.joints, locations=[])
+        act, _ = keys.write_motion(ob, layer.motion.frames(layer.first, layer.last + 1), rig,
+                                   action_name="bench hand", frame_start=f0, rotation_mode="KEEP",
+                                   assign=False, joints=layer.joints, locations=[])
         bpy.data.actions.remove(act)
 
     t = time.perf_counter()

@@ -65,7 +65,7 @@ def disable() -> None:
 
 
 def sub(name: str):
-    """A submodule of the enabled extension, e.g. ``sub("operators.scene")``."""
+    """A submodule of the enabled extension, e.g. ``sub("operators.keys")``."""
     import importlib
 
     enable()
