@@ -22,14 +22,9 @@ frames (``algorithms.md`` §2, §3):
   translation (and every joint on the chain from the skeleton root down to the
   root-motion joint) uses the root-motion joint's weight.
 
-Heading convention (used by ``"ground"`` alignment and the hand's arc in
-:mod:`painanim.ik`): the character faces ``forward = (p_left_thigh - p_right_thigh) x up``
-projected on the ground plane (a BVH character with its left at +X and up +Y faces +Z).
-Taken from the thighs' world positions, this does not depend on a rest pose being
-upright (Bandai's lies along +X).  ``heading`` is the angle of ``forward`` about
-``+up`` measured from the ground axis that follows ``up`` cyclically (Z for Y up, X for
-Z up, Y for X up), in radians in (-pi, pi]; turning by ``+h`` about ``+up`` (right-hand
-rule) takes that axis to ``forward``.
+The heading ``"ground"`` aligns on is :func:`painanim.anatomy.heading` (from the thighs,
+whatever the rest pose); :func:`facing`, :func:`heading`, :func:`hip_joints` and
+:func:`role_index` are that module's, imported here.
 
 No function here mutates its inputs; every Motion returned owns new arrays.
 """
@@ -41,117 +36,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import curves, quat
+from .anatomy import detect_roles as _detect_roles  # noqa: F401  (pipeline reads it as blend._detect_roles)
+from .anatomy import (
+    facing,  # noqa: F401  (callers of blend.facing)
+    heading,
+    hip_joints,
+    role_index,
+)
 from .motion import Motion, concat
 
 ALIGN_MODES = ("ground", "xyz", "none")
 
 
-# -- roles (optional: the numpy core works with explicit indices too) --------------------
-
-def _detect_roles(skeleton):
-    try:
-        from . import roles
-    except ImportError:
-        return None
-    return roles.detect(skeleton)
-
-
-def role_index(skeleton, role: str, rolemap=None):
-    """Joint index of ``role`` from :mod:`painanim.roles` (None if unknown or unavailable)."""
-    rm = rolemap if rolemap is not None else _detect_roles(skeleton)
-    if rm is None:
-        return None
-    try:
-        idx = rm.index(role, skeleton)
-    except ValueError:  # not a role name
-        return None
-    return None if idx is None else int(idx)
-
-
-def hip_joints(skeleton, rolemap=None):
-    """``(left_thigh, right_thigh)`` joint indices from the bone roles, or None."""
-    left = role_index(skeleton, "thigh_l", rolemap)
-    right = role_index(skeleton, "thigh_r", rolemap)
-    if left is None or right is None or left == right:
-        return None
-    return left, right
-
-
-# -- heading ---------------------------------------------------------------------------------
-
-def ground_basis(motion: Motion) -> tuple:
-    """``(e1, e2, up)`` unit vectors with ``e1 x e2 = up``; heading 0 faces ``e1``."""
-    u = motion.up_index
-    e1 = np.zeros(3)
-    e2 = np.zeros(3)
-    e1[(u + 1) % 3] = 1.0
-    e2[(u + 2) % 3] = 1.0
-    return e1, e2, motion.up_vector
-
-
-def _axis_vector(name: str) -> np.ndarray:
-    key = (name or "Z").strip().upper()
-    sign = -1.0 if key.startswith("-") else 1.0
-    v = np.zeros(3)
-    v["XYZ".index(key.strip("+-"))] = sign
-    return v
-
-
-def facing(motion: Motion, hips=None, rolemap=None, world=None, window: int = 0) -> np.ndarray:
-    """Unit ground-plane forward vectors ``(F, 3)`` (see the module docstring).
-
-    ``hips`` is ``(left_thigh, right_thigh)`` joint indices; by default they come from
-    :mod:`painanim.roles`.  Without them the root-motion joint's world rotation turns
-    ``motion.forward`` (the labelled rest facing).  Frames where the hips' lateral axis
-    is vertical (no heading) repeat the nearest defined one.  ``window > 0`` averages
-    the facing over ``2 * window + 1`` frames centred on each frame, which removes the
-    pelvis's yaw swing of a walk (about +-5 degrees) from the heading.  ``world`` is an
-    optional precomputed ``motion.forward_kinematics()``.  Does not mutate ``motion``.
-    """
-    pos, rot = world if world is not None else motion.forward_kinematics()
-    up = motion.up_vector
-    if hips is None:
-        hips = hip_joints(motion.skeleton, rolemap)
-    if hips is not None:
-        left, right = hips
-        fwd = np.cross(pos[:, left] - pos[:, right], up)
-    else:
-        fwd = quat.rotate(rot[:, motion.hips_index()], _axis_vector(motion.forward))
-    fwd = fwd - (fwd @ up)[:, None] * up
-    if window and len(fwd) > 1:
-        n = np.linalg.norm(fwd, axis=-1, keepdims=True)
-        unit = fwd / np.where(n > 0.0, n, 1.0)
-        c = np.concatenate((np.zeros((1, 3)), np.cumsum(unit, axis=0)))
-        idx = np.arange(len(fwd))
-        lo = np.maximum(idx - int(window), 0)
-        hi = np.minimum(idx + int(window) + 1, len(fwd))
-        fwd = c[hi] - c[lo]
-    n = np.linalg.norm(fwd, axis=-1)
-    scale = max(float(np.nanmax(n)) if len(n) else 0.0, 1e-300)
-    ok = n > 1e-6 * scale
-    if not np.any(ok):
-        e1, _, _ = ground_basis(motion)
-        return np.broadcast_to(e1, fwd.shape).copy()
-    if not np.all(ok):
-        # Nearest defined frame, earlier one first: forward fill then back fill.
-        idx = np.where(ok, np.arange(len(ok)), 0)
-        idx = np.maximum.accumulate(idx)
-        first = int(np.argmax(ok))
-        idx[:first] = first
-        fwd = fwd[idx]
-        n = n[idx]
-    return fwd / n[:, None]
-
-
-def heading(motion: Motion, hips=None, rolemap=None, world=None, window: int = 0) -> np.ndarray:
-    """Heading angle ``(F,)`` in radians about ``motion.up`` (module docstring convention).
-
-    Arguments as for :func:`facing`.  Does not mutate ``motion``.
-    """
-    fwd = facing(motion, hips, rolemap, world, window)
-    e1, e2, _ = ground_basis(motion)
-    return np.arctan2(fwd @ e2, fwd @ e1)
-
+# -- turns about the up axis ------------------------------------------------------------------
 
 def yaw(motion: Motion, angle) -> np.ndarray:
     """Quaternions ``(..., 4)`` turning by ``angle`` radians about ``+motion.up``."""

@@ -56,45 +56,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import blend as _blend
-from . import curves, quat
+from . import anatomy, curves, quat
+from .anatomy import (  # noqa: F401  (ik.<name> callers, until they read them from anatomy)
+    HEAD_RADIUS_OF_HEIGHT,
+    arm_joints,
+    body_axes,
+    check_arm,
+    default_impact_point,
+    hand_frame,
+    head_radius,
+    palm_point,
+    rest_axes,
+)
 from .motion import Motion, forward_kinematics, partial_forward_kinematics
+from .vectors import any_perpendicular as _any_perpendicular
+from .vectors import fill_invalid as _fill
+from .vectors import norm as _norm
+from .vectors import unit as _unit
 
 HANDS = ("right", "left", "auto")
-HEAD_RADIUS_OF_HEIGHT = 0.055
 ARC_OF_HEIGHT = (0.05, 0.08, 0.03)  # forward, outward, up (fractions of the figure height)
 DEFAULT_SOFTNESS = 0.02
 HINGE_SHARE = 0.25
-
-
-# -- small vector helpers -------------------------------------------------------------------
-
-def _norm(v):
-    return np.linalg.norm(v, axis=-1)
-
-
-def _unit(v, eps=1e-300):
-    n = _norm(v)[..., None]
-    return v / np.maximum(n, eps)
-
-
-def _fill(valid: np.ndarray, values: np.ndarray):
-    """Replace invalid rows by the nearest earlier valid row (later one at the start)."""
-    if np.all(valid) or not np.any(valid):
-        return values
-    idx = np.where(valid, np.arange(len(valid)), 0)
-    idx = np.maximum.accumulate(idx)
-    first = int(np.argmax(valid))
-    idx[:first] = first
-    return values[idx]
-
-
-def _any_perpendicular(v):
-    """Unit vectors perpendicular to ``v (N, 3)``."""
-    a = np.abs(v)
-    e = np.zeros_like(v)
-    e[np.arange(len(v)), np.argmin(a, axis=-1)] = 1.0
-    return _unit(np.cross(v, e))
 
 
 # -- two-bone IK ------------------------------------------------------------------------------
@@ -365,130 +348,7 @@ def reach_profile(num_frames: int, reach_start: int, t_hand: int, hold_until: in
     return ReachProfile(w, bump, (reach_start, reach_end), (reach_end, hold_until), release)
 
 
-# -- the skeleton's rest frame, the head and the palm ------------------------------------------------
-
-def _joint(skeleton, which, role, rolemap=None) -> int:
-    if which is None:
-        j = _blend.role_index(skeleton, role, rolemap)
-        if j is None:
-            raise ValueError(f"no {role!r} joint found among the bone roles of this skeleton; pass it explicitly")
-        return j
-    if isinstance(which, str):
-        if which in skeleton.names:
-            return skeleton.index(which)
-        j = _blend.role_index(skeleton, which, rolemap)
-        if j is None:
-            raise ValueError(f"{which!r} is neither a joint name nor a known bone role of this skeleton")
-        return j
-    j = int(which)
-    if not 0 <= j < len(skeleton):
-        raise ValueError(f"joint index {j} is outside the skeleton (0 .. {len(skeleton) - 1})")
-    return j
-
-
-def rest_axes(skeleton, rolemap=None) -> tuple:
-    """``(forward, left, up)`` unit vectors of the rest pose, in rest world coordinates.
-
-    ``up`` points from the pelvis to the head, ``left`` from the right thigh to the left
-    one (made normal to ``up``), ``forward = left x up``.  With all-identity rest
-    rotations these are also the directions in every joint's local frame, but only
-    when the rest pose is a real pose: Bandai Namco's is not (its local frames differ
-    by large constant turns that the motion undoes), so prefer :func:`body_axes`.
-    """
-    rest = skeleton.rest_positions()
-    pelvis = _joint(skeleton, None, "pelvis", rolemap)
-    head = _joint(skeleton, None, "head", rolemap)
-    tl = _joint(skeleton, None, "thigh_l", rolemap)
-    tr = _joint(skeleton, None, "thigh_r", rolemap)
-    up = _unit(rest[head] - rest[pelvis])
-    left = rest[tl] - rest[tr]
-    left = _unit(left - (left @ up) * up)
-    return np.cross(left, up), left, up
-
-
-def _upright_weights(motion: Motion, world, rolemap=None) -> np.ndarray:
-    """Per-frame weights favouring frames where the trunk stands up (a fall or a lie
-    says little about which way the head faces relative to the body)."""
-    pos = world[0]
-    sk = motion.skeleton
-    trunk = pos[:, _joint(sk, None, "head", rolemap)] - pos[:, _joint(sk, None, "pelvis", rolemap)]
-    w = np.clip(np.sum(_unit(trunk) * motion.up_vector, -1), 0.0, 1.0) ** 2
-    return w if w.sum() > 1e-6 else np.ones(len(w))
-
-
-def _local_mean(rot: np.ndarray, vectors: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Unit mean of world ``vectors (F, 3)`` seen in the frames ``rot (F, 4)``."""
-    local = quat.rotate(quat.conjugate(rot), vectors)
-    return _unit(np.sum(weights[:, None] * local, axis=0))
-
-
-def body_axes(motion: Motion, joint, rolemap=None, world=None) -> tuple:
-    """``(forward, left, up)`` of the body, as unit vectors in ``joint``'s local frame.
-
-    Measured on the motion: the character's facing (:func:`painanim.blend.facing`,
-    from the thighs) and the up axis, seen from the joint's frame and averaged over the
-    clip, weighted towards upright frames.  This is what "behind the head" or "the
-    palm side" means in a bone's frame on any rig, whatever its rest pose.  Does not
-    mutate ``motion``.
-    """
-    sk = motion.skeleton
-    j = _joint(sk, joint, "head", rolemap)
-    world = world if world is not None else motion.forward_kinematics()
-    w = _upright_weights(motion, world, rolemap)
-    fwd = _blend.facing(motion, rolemap=rolemap, world=world)
-    rot = world[1][:, j]
-    up = _local_mean(rot, np.broadcast_to(motion.up_vector, fwd.shape), w)
-    forward = _local_mean(rot, fwd, w)
-    forward = _unit(forward - (forward @ up) * up)
-    return forward, np.cross(up, forward), up
-
-
-def _body_height(skeleton, rolemap=None) -> float:
-    """Rest extent of the body: the subtree of the lowest joint above pelvis, head and
-    thighs, so a still joint_Root far from the Hips (Bandai) is not counted."""
-    rest = skeleton.rest_positions()
-    ends = rest + skeleton.end_sites
-    chains = [skeleton.chain(_joint(skeleton, None, r, rolemap)) for r in ("pelvis", "head", "thigh_l", "thigh_r")]
-    top = 0
-    for level in range(min(len(c) for c in chains)):
-        if len({c[level] for c in chains}) != 1:
-            break
-        top = chains[0][level]
-    body = skeleton.descendants(top)
-    pts = np.concatenate((rest[body], ends[body][~np.isnan(ends[body]).any(axis=1)]))
-    return float(np.ptp(pts, axis=0).max())
-
-
-def head_radius(skeleton, head_joint=None, rolemap=None) -> float:
-    """``r_head``: 5.5 % of the figure height, or half the head End Site if larger."""
-    skeleton = getattr(skeleton, "skeleton", skeleton)
-    head = _joint(skeleton, head_joint, "head", rolemap)
-    r = HEAD_RADIUS_OF_HEIGHT * _body_height(skeleton, rolemap)
-    end = skeleton.end_sites[head]
-    if not np.isnan(end).any():
-        r = max(r, 0.5 * float(np.linalg.norm(end)))
-    return r
-
-
-def default_impact_point(motion, head_joint=None, radius: float = None, rolemap=None) -> np.ndarray:
-    """The rear surface of the head in the head joint's local frame, ``(3,)`` (§7.1).
-
-    ``centre = head joint + r_head * up``, ``point = centre - r_head * forward``, with
-    ``up``/``forward`` the body's axes in the head's frame (:func:`body_axes` for a
-    Motion; :func:`rest_axes` for a bare Skeleton, which needs a real rest pose) and
-    ``r_head`` from :func:`head_radius` (or ``radius``).  Does not mutate its inputs.
-    """
-    skeleton = getattr(motion, "skeleton", motion)
-    if rolemap is None:
-        rolemap = _blend._detect_roles(skeleton)
-    head = _joint(skeleton, head_joint, "head", rolemap)
-    r = head_radius(skeleton, head, rolemap) if radius is None else float(radius)
-    if hasattr(motion, "rotations"):  # a Motion (duck-typed: the core may be loaded twice)
-        forward, _, up = body_axes(motion, head, rolemap)
-    else:
-        forward, _, up = rest_axes(skeleton, rolemap)
-    return r * up - r * forward
-
+# -- the target and the arc ---------------------------------------------------------------------
 
 def impact_target(motion: Motion, bone, local_point, world=None, rolemap=None) -> np.ndarray:
     """World positions ``(F, 3)`` of ``local_point`` fixed in ``bone``'s frame.
@@ -496,101 +356,9 @@ def impact_target(motion: Motion, bone, local_point, world=None, rolemap=None) -
     ``bone``: joint index, name or role; ``local_point`` ``(3,)`` or ``(F, 3)``.  The
     point follows the bone as it moves: ``p_bone + G_bone * local_point``.
     """
-    j = _joint(motion.skeleton, bone, "head", rolemap)
+    j = anatomy.resolve_joint(motion.skeleton, bone, "head", rolemap)
     pos, rot = world if world is not None else motion.forward_kinematics()
     return pos[:, j] + quat.rotate(rot[:, j], np.asarray(local_point, dtype=float))
-
-
-def arm_joints(skeleton, side: str = "right", rolemap=None) -> tuple:
-    """``(upper_arm, forearm, hand)`` joint indices of one arm from the bone roles."""
-    if side not in ("right", "left"):
-        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
-    s = side[0]
-    u = _joint(skeleton, None, f"upper_arm_{s}", rolemap)
-    f = _joint(skeleton, None, f"forearm_{s}", rolemap)
-    h = _joint(skeleton, None, f"hand_{s}", rolemap)
-    return _check_arm(skeleton, (u, f, h))
-
-
-def _check_arm(skeleton, joints) -> tuple:
-    u, f, h = (int(j) for j in joints)
-    if u not in skeleton.chain(f)[:-1] or f not in skeleton.chain(h)[:-1]:
-        names = [skeleton.names[j] for j in (u, f, h)]
-        raise ValueError(f"arm joints {names} are not one chain (upper arm above forearm above hand)")
-    return u, f, h
-
-
-def hand_frame(motion, side: str = "right", joints=None, rolemap=None, world=None) -> tuple:
-    """``(tip, palm_normal)`` in the hand joint's local frame.
-
-    ``tip``: from the wrist to the fingertip (the farthest rest point of the hand's
-    subtree, End Sites included), or 0.75 forearm lengths continuing the forearm when
-    the rig has no fingertip at least 0.4 forearms away (Bandai's hand End Site is
-    zero).  ``palm_normal``: unit, across ``tip``, towards the palm: the body's down
-    and inward directions (palms down in a T pose, towards the body with the arms
-    hanging).  With a Motion the forearm direction and the body's axes are measured on
-    the motion (as in :func:`body_axes`); with a bare Skeleton they come from the rest
-    pose.  Does not mutate its inputs.
-    """
-    skeleton = getattr(motion, "skeleton", motion)
-    if side not in ("right", "left"):
-        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
-    if rolemap is None:
-        rolemap = _blend._detect_roles(skeleton)
-    u, f, h = _check_arm(skeleton, joints) if joints is not None else arm_joints(skeleton, side, rolemap)
-    is_motion = hasattr(motion, "rotations")
-    if is_motion and world is None:
-        world = motion.forward_kinematics()
-    weights = _upright_weights(motion, world, rolemap) if is_motion else None
-    rest = skeleton.rest_positions()
-    fl = float(np.linalg.norm(skeleton.offsets[h]))
-    sub = skeleton.descendants(h)
-    pts = [rest[sub] - rest[h]]
-    ends = skeleton.end_sites[sub]
-    ok = ~np.isnan(ends).any(axis=1)
-    pts.append((rest[sub] + ends)[ok] - rest[h])
-    pts = np.concatenate(pts)
-    dist = np.linalg.norm(pts, axis=1)
-    k = int(np.argmax(dist))
-    if dist[k] >= 0.4 * fl:
-        tip = pts[k]
-    else:
-        if dist[k] > 1e-6 * fl:
-            direction = pts[k] / dist[k]
-        elif is_motion:
-            pos, rot = world
-            direction = _local_mean(rot[:, h], _unit(pos[:, h] - pos[:, f]), weights)
-        else:
-            direction = skeleton.offsets[h] / max(fl, 1e-300)
-        tip = 0.75 * fl * direction
-    along = tip / max(float(np.linalg.norm(tip)), 1e-300)
-    if is_motion:
-        fwd = _blend.facing(motion, rolemap=rolemap, world=world)
-        up_w = np.broadcast_to(motion.up_vector, fwd.shape)
-        left_w = np.cross(up_w, fwd)
-        medial_w = left_w if side == "right" else -left_w
-        normal = _local_mean(world[1][:, h], medial_w - up_w, weights)
-    else:
-        _, left, up = rest_axes(skeleton, rolemap)
-        normal = (left if side == "right" else -left) - up
-    normal = normal - (normal @ along) * along
-    nn = float(np.linalg.norm(normal))
-    if nn < 1e-9:
-        normal = _any_perpendicular(along[None])[0]
-    else:
-        normal = normal / nn
-    return tip, normal
-
-
-def palm_point(motion, side: str = "right", joints=None, rolemap=None, world=None) -> np.ndarray:
-    """The palm contact point in the hand joint's local frame, ``(3,)``.
-
-    Half way from the wrist to the fingertip, plus 10 % of the hand length towards the
-    palm (:func:`hand_frame`; ``world`` = the motion's FK when the caller has it).
-    Does not mutate its inputs.
-    """
-    tip, normal = hand_frame(motion, side, joints, rolemap, world)
-    return 0.5 * tip + 0.1 * float(np.linalg.norm(tip)) * normal
 
 
 def default_arc(motion: Motion) -> np.ndarray:
@@ -725,7 +493,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", bump=None, 
     if hand not in HANDS:
         raise ValueError(f"hand must be one of {', '.join(HANDS)}, got {hand!r}")
     if rolemap is None:
-        rolemap = _blend._detect_roles(motion.skeleton)
+        rolemap = anatomy.detect_roles(motion.skeleton)
     if keep_hand not in ("local", "world"):
         raise ValueError(f"keep_hand must be 'local' or 'world', got {keep_hand!r}")
     if swivel not in ("carry", "pole"):
@@ -748,7 +516,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", bump=None, 
     else:
         # Only what the reach reads: the arms, the head and pelvis (upright frames),
         # the thighs (facing) and the root-motion joint.
-        reads = [_blend.role_index(skel, r, rolemap) for r in ("head", "pelvis", "thigh_l", "thigh_r")]
+        reads = [anatomy.role_index(skel, r, rolemap) for r in ("head", "pelvis", "thigh_l", "thigh_r")]
         arms = [joints] if joints is not None else [arm_joints(skel, s, rolemap) for s in ("right", "left")
                                                     if hand in (s, "auto")]
         reads += [j for arm in arms for j in arm] + [motion.hips_index()]
@@ -760,7 +528,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", bump=None, 
     if joints is not None:
         if hand == "auto":
             raise ValueError("hand='auto' needs the bone roles; with explicit joints say 'right' or 'left'")
-        sides = {hand: _check_arm(skel, joints)}
+        sides = {hand: check_arm(skel, joints)}
     else:
         sides = {s: arm_joints(skel, s, rolemap) for s in (("right", "left") if hand == "auto" else (hand,))}
     contacts = {s: (np.asarray(contact, dtype=float) if contact is not None
@@ -787,7 +555,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", bump=None, 
     else:
         lam = np.asarray(arc, dtype=float).reshape(3)
     up = np.broadcast_to(motion.up_vector, (F, 3))
-    fwd = _blend.facing(motion, rolemap=rolemap, world=world, window=heading_window)
+    fwd = anatomy.facing(motion, rolemap=rolemap, world=world, window=heading_window)
     outward = np.cross(fwd, up) if side == "right" else np.cross(up, fwd)
     arcvec = lam[0] * fwd + lam[1] * outward + lam[2] * up
     # The arc's direction also steers the path and the swivel; without an arc, the
@@ -890,10 +658,10 @@ def hand_to_impact(motion: Motion, profile, bone="head", local_point=None, hand:
     :func:`reach_hand`.  Does not mutate ``motion``.
     """
     if rolemap is None:
-        rolemap = _blend._detect_roles(motion.skeleton)
-    j = _joint(motion.skeleton, bone, "head", rolemap)
+        rolemap = anatomy.detect_roles(motion.skeleton)
+    j = anatomy.resolve_joint(motion.skeleton, bone, "head", rolemap)
     if local_point is None:
-        head = _blend.role_index(motion.skeleton, "head", rolemap)
+        head = anatomy.role_index(motion.skeleton, "head", rolemap)
         if head != j:
             raise ValueError("local_point is required unless the struck bone is the head")
         local_point = default_impact_point(motion, j, rolemap=rolemap)

@@ -256,19 +256,11 @@ class Motion:
         return p[:, self.hips_index()]
 
     def figure_height(self) -> float:
-        """Rest-pose extent of the skeleton (joints and End Sites), in the motion's unit.
+        """Rest-pose extent of the figure below the root-motion joint, in the motion's unit
+        (:func:`painanim.anatomy.figure_height`, where body measures are defined)."""
+        from .anatomy import figure_height  # anatomy imports this module
 
-        The largest side of the bounding box, so a rest pose lying sideways (Bandai)
-        measures the same as an upright one.
-        """
-        rest = self.skeleton.rest_positions()
-        ends = rest + self.skeleton.end_sites
-        # Only the body below the root-motion joint: a still joint_Root far from the
-        # Hips (Bandai) is not part of the figure.
-        body = self.skeleton.descendants(self.hips_index())
-        rest, ends = rest[body], ends[body]
-        pts = np.concatenate((rest, ends[~np.isnan(ends).any(axis=1)]))
-        return float(np.ptp(pts, axis=0).max())
+        return figure_height(self)
 
 
 _LEVELS: dict = {}

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from clips import read_clip as _read
 
-from painanim import blend, ik, quat, roles, space
+from painanim import anatomy, ik, quat, roles, space
 
 
 @pytest.fixture(scope="module")
@@ -152,8 +152,8 @@ def test_reach_profile():
 def test_impact_target_is_behind_the_head_and_follows_it(clips, name):
     m = clips[name]
     head = roles.detect(m.skeleton).index("head", m.skeleton)
-    point = ik.default_impact_point(m)
-    r = ik.head_radius(m.skeleton)
+    point = anatomy.default_impact_point(m)
+    r = anatomy.head_radius(m.skeleton)
     assert 0.04 * m.figure_height() < r < 0.08 * m.figure_height()
     assert np.linalg.norm(point) == pytest.approx(np.sqrt(2.0) * r)
     pos, rot = m.forward_kinematics()
@@ -166,7 +166,7 @@ def test_impact_target_is_behind_the_head_and_follows_it(clips, name):
     # standing until the fall at about 23.5 s, frame 450 of this slice).  Heads turn and
     # nod, so: on nearly every frame, and by about r_head on the median frame.
     upright = slice(0, 400) if name == "boxing" else slice(None)
-    back = -np.sum(rel[upright] * blend.facing(m)[upright], axis=1)
+    back = -np.sum(rel[upright] * anatomy.facing(m)[upright], axis=1)
     above = rel[upright, m.up_index]
     print(f"{name}: r_head {r:.2f}; rear point behind the head by {np.median(back) / r:.2f} r_head (median), "
           f"behind on {np.mean(back > 0):.0%} of upright frames, above the head joint on {np.mean(above > 0):.0%}")
@@ -174,8 +174,8 @@ def test_impact_target_is_behind_the_head_and_follows_it(clips, name):
     assert np.mean(above > 0.0) > 0.85 and np.median(above) > 0.5 * r
     # A Bandai rest pose is not a pose: its axes put the point elsewhere.
     if name == "bandai":
-        rest_point = ik.default_impact_point(m.skeleton)
-        rest_back = -np.sum((quat.rotate(rot[:, head], rest_point)) * blend.facing(m), axis=1)
+        rest_point = anatomy.default_impact_point(m.skeleton)
+        rest_back = -np.sum((quat.rotate(rot[:, head], rest_point)) * anatomy.facing(m), axis=1)
         assert np.median(rest_back) < 0.7 * r
 
 
@@ -183,14 +183,14 @@ def test_impact_target_is_behind_the_head_and_follows_it(clips, name):
 def test_palm_point_is_on_the_palm(clips, name):
     m = clips[name]
     pos, rot = m.forward_kinematics()
-    fwd = blend.facing(m)
+    fwd = anatomy.facing(m)
     up = m.up_vector
     left = np.cross(up, fwd)
     walking = slice(0, 400) if name == "boxing" else slice(None)
     for side in ("right", "left"):
-        u, f, h = ik.arm_joints(m.skeleton, side)
-        tip, normal = ik.hand_frame(m, side)
-        np.testing.assert_allclose(ik.palm_point(m, side), 0.5 * tip + 0.1 * np.linalg.norm(tip) * normal)
+        u, f, h = anatomy.arm_joints(m.skeleton, side)
+        tip, normal = anatomy.hand_frame(m, side)
+        np.testing.assert_allclose(anatomy.palm_point(m, side), 0.5 * tip + 0.1 * np.linalg.norm(tip) * normal)
         assert abs(tip @ normal) < 1e-9 and np.linalg.norm(normal) == pytest.approx(1.0)
         forearm = pos[:, h] - pos[:, f]
         fl = np.linalg.norm(forearm, axis=1)
@@ -327,13 +327,13 @@ def test_left_right_and_auto(clips):
     left = ik.hand_to_impact(m, prof, hand="left")
     assert left.side == "left"
     changed = set(np.nonzero(np.any(left.motion.rotations != m.rotations, axis=(0, 2)))[0].tolist())
-    assert changed == set(ik.arm_joints(sk, "left")[:2])
+    assert changed == set(anatomy.arm_joints(sk, "left")[:2])
     held = np.arange(*prof.hold)
     assert left.error[held].max() < _cm(m)
     # auto: the hand nearer the target when the reach starts
     for side in ("left", "right"):
-        hj = ik.arm_joints(sk, side)[2]
-        palm = ik.contact_positions(m, hj, ik.palm_point(m, side))
+        hj = anatomy.arm_joints(sk, side)[2]
+        palm = ik.contact_positions(m, hj, anatomy.palm_point(m, side))
         target = palm + np.array([0.0, 10.0, 5.0])  # moves with the walking character
         res = ik.reach_hand(m, target, prof, hand="auto")
         assert res.side == side
@@ -343,7 +343,7 @@ def test_left_right_and_auto(clips):
 def test_keep_hand_world_or_local(clips):
     m = clips["cmu"]
     prof = _profile(m)
-    u, f, h = ik.arm_joints(m.skeleton, "right")
+    u, f, h = anatomy.arm_joints(m.skeleton, "right")
     act = prof.weight > 0.0
     world = ik.hand_to_impact(m, prof, keep_hand="world")
     g_src, g_out = m.world_rotations(), world.motion.world_rotations()
@@ -371,7 +371,7 @@ def test_hand_in_blender_space_is_the_same_motion(clips):
 def test_hand_to_point_takes_a_target_function(clips):
     m = clips["cmu"]
     prof = _profile(m)
-    point = ik.default_impact_point(m)
+    point = anatomy.default_impact_point(m)
     fn = lambda motion, world: ik.impact_target(motion, "head", point, world)  # noqa: E731
     out = ik.hand_to_point(m, "right", fn, prof)
     ref = ik.hand_to_impact(m, prof)
@@ -379,8 +379,8 @@ def test_hand_to_point_takes_a_target_function(clips):
     # plain weights without the arc's bump are allowed too
     plain = ik.hand_to_point(m, "left", ik.impact_target(m, "head", point), prof.weight)
     held = np.arange(*prof.hold)
-    hj = ik.arm_joints(m.skeleton, "left")[2]
-    palm = ik.contact_positions(plain, hj, ik.palm_point(m, "left"))
+    hj = anatomy.arm_joints(m.skeleton, "left")[2]
+    palm = ik.contact_positions(plain, hj, anatomy.palm_point(m, "left"))
     assert np.linalg.norm(palm[held] - ref.target[held], axis=1).max() < _cm(m)
 
 
@@ -402,13 +402,13 @@ def test_inputs_not_mutated(clips):
     snap = (m.translations.copy(), m.rotations.copy(), m.skeleton.offsets.copy(), m.skeleton.end_sites.copy())
     prof = _profile(m)
     w_before = prof.weight.copy()
-    target = ik.impact_target(m, "head", ik.default_impact_point(m))
+    target = ik.impact_target(m, "head", anatomy.default_impact_point(m))
     t_before = target.copy()
     for kw in ({}, {"keep_hand": "world"}, {"swivel": "pole"}, {"path": "linear"}):
         ik.reach_hand(m, target, prof, **kw)
     ik.hand_to_impact(m, prof, hand="auto")
-    ik.palm_point(m)
-    ik.body_axes(m, "head")
+    anatomy.palm_point(m)
+    anatomy.body_axes(m, "head")
     a, b, c, t, _, _ = _random_chains(20)
     arrays = [x.copy() for x in (a, b, c, t)]
     ik.two_bone_ik(a, b, c, t, pole=b)
