@@ -37,8 +37,8 @@ bench: $(STAMP)
 
 package: $(STAMP)
 	mkdir -p dist
-	$(PY) $$(find $(VENV) -name blender_ext.py -path '*bl_pkg/cli/*' | head -n 1) validate .
-	$(PY) $$(find $(VENV) -name blender_ext.py -path '*bl_pkg/cli/*' | head -n 1) build --source-dir . --output-dir dist
+	$(PY) $$(find $(VENV)/ -name blender_ext.py -path '*bl_pkg/cli/*' | head -n 1) validate .
+	$(PY) $$(find $(VENV)/ -name blender_ext.py -path '*bl_pkg/cli/*' | head -n 1) build --source-dir . --output-dir dist
 	@test -f dist/painanim-$(VERSION).zip && echo "dist/painanim-$(VERSION).zip"
 
 # Acceptance tests in real Blender 5.2 LTS (Debian sid root built once in .cache/).

@@ -38,7 +38,7 @@ BAD = {
 
 
 def odd_skeleton(frames=240, seed=0, with_two_axis_joint=False):
-    """A BVH text unlike any file in ../shared: a branching skeleton with one joint per
+    """A BVH text unlike any file in tests/data: a branching skeleton with one joint per
     rotation order, position channels on a child (in Z X Y order), a joint with no
     channels, zero-length and sideways bones, End Sites on every leaf, large random
     angles and a root spinning three turns.  ``with_two_axis_joint`` adds a joint with

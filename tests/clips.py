@@ -1,5 +1,12 @@
 """The real mocap clips the tests read, each read once per session.
 
+The clips live in ``tests/data/<source>/`` (cmu, assimp, bandai, lafan1): byte-identical
+copies of public captures, each folder with a SOURCES.md giving where each file comes
+from, its facts and its licence.  They are test data only: ``blender_manifest.toml``
+keeps ``tests/`` out of the extension zip, and the LaFAN1 (CC BY-NC-ND 4.0) and Bandai
+(CC BY-NC 4.0) takes must never be copied into ``sample_bvh/``.  Nothing here reads
+outside the repository.
+
 Numpy only (never imports bpy), so core tests and ``conftest.py`` can both use it.
 ``read_clip`` hands every caller the same cached ``Motion``: the tests check that the
 code under test does not mutate its inputs, so sharing one read is safe.
@@ -11,16 +18,16 @@ import warnings
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-MOCAP = REPO.parent / "shared" / "mocap"
+MOCAP = REPO / "tests" / "data"
 SAMPLES = REPO / "sample_bvh"
 
 _CACHE = {}  # resolved path -> (Motion, BvhWarning messages issued while reading it)
 
 
 def mocap(rel: str) -> Path:
-    """The path of a shared clip, ``rel`` being relative to ``MOCAP``; it must exist."""
+    """The path of a test clip, ``rel`` being relative to ``MOCAP``; it must exist."""
     p = MOCAP / rel
-    assert p.exists(), f"missing shared clip {p}"
+    assert p.exists(), f"missing test clip {p}"
     return p
 
 

@@ -5,7 +5,7 @@ whitespace tokenizer that reads the hierarchy and channel values, and a per-fram
 with 4x4 matrices built from the channel values in the order the file lists them
 (Blender's importer rules: position channels of any joint replace its OFFSET, a missing
 position axis is 0).  Fixtures are tiny BVH texts written to ``tmp_path``; the real
-clips are every file in ../shared/mocap and sample_bvh/.
+clips are every file in tests/data/ and sample_bvh/.
 """
 
 from __future__ import annotations
@@ -558,7 +558,8 @@ def test_numbers_python_reads_but_numpy_does_not_still_read(tmp_path):
 # --------------------------------------------------------------------------------------
 # Real files
 # --------------------------------------------------------------------------------------
-# From ../shared/mocap/SOURCES.md: joints, frames (data lines), fps, End Sites.
+# From tests/data/*/SOURCES.md (checked against each file's header and data lines):
+# joints, frames (data lines), fps, End Sites.
 FACTS = {
     "cmu_131_01_start_walk_stop": (31, 994, 120.0, 7),
     "walk_cmu_131_01": (31, 994, 120.0, 7),
@@ -569,6 +570,9 @@ FACTS = {
     "bandai_d1_walk_tired": (22, 247, 30.0, 5),
     "bandai_d2_wave_right_hand": (22, 187, 30.0, 5),
     "bandai_d1_byebye_wave": (22, 121, 30.0, 5),
+    # Frame Time: 0.033333 (printed rounded): 30 fps.
+    "fallAndGetUp3_subject1": (22, 3066, 30.0, 5),
+    "push1_subject2": (22, 3066, 30.0, 5),
 }
 
 

@@ -1,6 +1,6 @@
 """The core's poses equal Blender's own BVH importer, on every real clip we have.
 
-For each BVH in ../shared/mocap and sample_bvh/: the world positions from
+For each BVH in tests/data/ and sample_bvh/: the world positions from
 ``painanim.bvh.read`` (converted to Blender space with the importer's default axes,
 scale 1) equal the evaluated bone heads of the armature ``bpy.ops.import_anim.bvh``
 builds from the same file, on every 10th frame, within 1e-4 of the skeleton's height.
@@ -128,7 +128,7 @@ def test_import_writes_what_the_motion_route_writes(bl, path, rotation_mode):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_an_odd_skeleton_matches_blenders_importer(bl, tmp_path, seed):
-    """A generated skeleton not in ../shared (every rotation order, position channels
+    """A generated skeleton not in tests/data (every rotation order, position channels
     on a child in Z X Y order, a joint without channels, zero-length bones, a root
     spinning three turns): Blender's importer, the core and our operator (both rotation
     modes) put every joint in the same place on every 10th frame."""

@@ -1,6 +1,6 @@
 """painanim.roles: bone roles from rig-map data files and the generic guess; body regions.
 
-Real skeletons come from ../shared/mocap (CMU, Bandai Namco, Motion Analysis/assimp).
+Real skeletons come from tests/data (CMU, Bandai Namco, Motion Analysis/assimp, LaFAN1).
 The other rig families are tiny synthetic skeletons built here with each family's joint
 names and typical extras (Mixamo's HeadTop_End and fingers, Rigify's twist, face,
 breast and pelvis bones, CMU-style zero-length connectors, 100STYLE's five-bone
@@ -242,11 +242,11 @@ def anonymous(skel, rotate_deg=0.0):
 
 
 # -- real files -------------------------------------------------------------------------------------------------
-EXPECTED_RIG = {"cmu": "cmu", "bandai": "bandai", "assimp": "assimp"}
+EXPECTED_RIG = {"cmu": "cmu", "bandai": "bandai", "assimp": "assimp", "lafan1": "lafan1"}
 
 
 def test_shared_clips_are_there():
-    assert len(REAL) >= 7, f"expected the 7 shared clips under {MOCAP}"
+    assert len(REAL) >= 9, f"expected the 9 clips under {MOCAP}"
 
 
 @pytest.mark.parametrize("path", REAL, ids=lambda p: p.name)

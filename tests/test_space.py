@@ -77,9 +77,9 @@ def test_explicit_scale_is_respected_and_input_unchanged():
     assert (m.up, m.unit) == ("Y", "file")
 
 
-# Unit guesses the files' own numbers call for (SOURCES.md: cm for boxing and Bandai,
-# CMU/cgspeed units of inches / 0.45 for CMU).
-EXPECTED_UNIT = {"assimp": "cm", "bandai": "cm", "cmu": "cmu"}
+# Unit guesses the files' own numbers call for (tests/data/*/SOURCES.md: cm for boxing,
+# Bandai and LaFAN1, CMU/cgspeed units of inches / 0.45 for CMU).
+EXPECTED_UNIT = {"assimp": "cm", "bandai": "cm", "cmu": "cmu", "lafan1": "cm"}
 
 
 @pytest.mark.parametrize("path", sorted(MOCAP.glob("*/*.bvh")), ids=lambda p: p.stem)

@@ -42,7 +42,7 @@ from painanim import bvh, pipeline, resample  # noqa: E402
 from painanim import motiongraph as mg  # noqa: E402
 from painanim.settings import PainSettings  # noqa: E402
 
-MOCAP = ROOT.parent / "shared" / "mocap"
+MOCAP = ROOT / "tests" / "data"
 WALK = MOCAP / "cmu" / "cmu_131_01_start_walk_stop.bvh"
 BOXING = MOCAP / "assimp" / "boxing_hit_stagger_fall_getup.bvh"
 
@@ -57,7 +57,7 @@ EXPONENT_TARGET = 2.2
 
 def _read(path: Path):
     if not path.exists():
-        raise FileNotFoundError(f"missing shared clip {path}")
+        raise FileNotFoundError(f"missing test clip {path}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the boxing file's header miscounts its frames by one
         return bvh.read(path)

@@ -1,7 +1,7 @@
 """Timings of the hurt loop's motion graph (paper §8.2): graph building at 1k, 2k, 5k frames.
 
 Standalone: ``python3 tools/bench_motiongraph.py``.  The inputs are built from the boxing
-clip (``../shared/mocap/assimp/boxing_hit_stagger_fall_getup.bvh``, 3,070 frames):
+clip (``tests/data/assimp/boxing_hit_stagger_fall_getup.bvh``, 3,070 frames):
 
 * resampled: the whole clip sampled at n evenly spaced times (real motion, no two frames
   alike), default threshold (:func:`painanim.motiongraph.coverage_threshold`);
@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 from painanim import bvh, resample  # noqa: E402
 from painanim import motiongraph as mg  # noqa: E402
 
-BOXING = ROOT.parent / "shared" / "mocap" / "assimp" / "boxing_hit_stagger_fall_getup.bvh"
+BOXING = ROOT / "tests" / "data" / "assimp" / "boxing_hit_stagger_fall_getup.bvh"
 SIZES = (1000, 2000, 5000)
 
 
