@@ -52,6 +52,8 @@ BODY_DRIVEN = 0.05        # a hit drives the body when the pelvis moves this sha
 SHOVE_SECONDS = 0.1
 PRE_ROLL_SECONDS = 0.3    # the reaction range starts this long before its event
 SETTLE_AFTER_SECONDS = 0.5  # a jolt this soon after a get-up is part of it
+RECOVERED_SECONDS = 2.0   # a reaction ends at most this long after its get-up
+NEXT_EVENT_SECONDS = 2.0  # a jolt this long after a reaction's event (that did not floor the body) starts a new one
 FALL_AFTER_SECONDS = 4.0  # a fall this soon after a jolt makes the jolt the one that floored the body
 
 
@@ -302,16 +304,25 @@ def choose(events: list, fps: float) -> tuple:
     """``(index, reason)``: the event a pain timeline reacts to by default, or
     ``(None, reason)`` when the clip holds no reaction.
 
-    Of the hits and pushes that strike a standing body: the first whose recovery (a
-    settled standing stretch) is in the clip, else the first that a fall follows within
-    ``FALL_AFTER_SECONDS`` (the blow that floors the body); else the first fall."""
+    Of the hits and pushes that strike a standing body, the first whose recovery is in
+    the clip: a fall follows within ``FALL_AFTER_SECONDS`` and the body gets up again,
+    or it settles standing.  Else the first that a fall follows; else the first fall."""
     jolts = _standing_jolts(events, fps)
+    falls = [e for e in events if e.kind == "fall"]
+    ups = [e for e in events if e.kind == "get_up"]
+
+    def floored(e, get_up: bool) -> bool:
+        fall = next((f for f in falls if 0 <= f.first - e.peak <= FALL_AFTER_SECONDS * fps), None)
+        return fall is not None and (not get_up or any(u.first > fall.last for u in ups))
+
     for i, e in jolts:
+        if floored(e, True):
+            return i, f"the first {e.kind} whose recovery is in the clip ({e.peak / fps:.2f} s): it floors the body, " \
+                      f"which gets up again"
         if _recovered(events, e) is not None:
             return i, f"the first {e.kind} whose recovery is in the clip ({e.peak / fps:.2f} s)"
-    falls = [e for e in events if e.kind == "fall"]
     for i, e in jolts:
-        if any(0 <= f.first - e.peak <= FALL_AFTER_SECONDS * fps for f in falls):
+        if floored(e, False):
             return i, f"the {e.kind} at {e.peak / fps:.2f} s, followed by a fall"
     for i, e in enumerate(events):
         if e.kind == "fall":
@@ -321,12 +332,40 @@ def choose(events: list, fps: float) -> tuple:
 
 def reaction_span(events: list, index: int, num_frames: int, fps: float) -> tuple:
     """``(first, last)`` frames of the reaction to ``events[index]``: from
-    ``PRE_ROLL_SECONDS`` before it to the end of the settled-standing stretch that ends
-    it, else to the frame before the next hit or push after a recovery, else the clip's
-    last frame."""
+    ``PRE_ROLL_SECONDS`` before it to the moment the body has settled: the end of the
+    first settled standing stretch after it (not while down), at most
+    ``RECOVERED_SECONDS`` after a get-up, and before the next hit, push or fall that
+    starts once the body is up again (or ``NEXT_EVENT_SECONDS`` after the event when it
+    never went down); else the clip's last frame."""
     e = events[index]
     first = max(0, e.first - int(round(PRE_ROLL_SECONDS * fps)))
-    done = _recovered(events, e)
-    if done is not None:
-        return first, int(done.last)
-    return first, int(num_frames - 1)
+    last = num_frames - 1
+    down, up_again = False, None
+    # a blow that floors the body: standing still before the fall is not its end
+    falling = any(x.kind == "fall" and 0 <= x.first - e.peak <= FALL_AFTER_SECONDS * fps for x in events)
+    for x in events:
+        if x.first <= e.first or x is e:
+            continue
+        if x.kind == "fall" and (down or up_again is not None):
+            return first, min(last, x.first - 1)   # a new fall after the recovery
+        if x.kind == "fall":
+            down, falling = True, False
+        elif x.kind == "get_up":
+            down, up_again = False, x.last
+            last = min(last, x.last + int(round(RECOVERED_SECONDS * fps)))
+        elif x.kind == "settled" and x.posture == "standing" and not down and not falling:
+            return first, min(last, int(x.last))
+        elif x.kind in ("hit", "push") and not down and not falling:
+            calm = up_again + int(round(SETTLE_AFTER_SECONDS * fps)) if up_again is not None else \
+                e.last + int(round(NEXT_EVENT_SECONDS * fps))
+            if x.peak > calm:
+                return first, min(last, x.first - 1)
+    return first, int(last)
+
+
+def settle_from(events: list, index: int, last: int) -> int:
+    """The frame from which the reaction to ``events[index]`` (ending on ``last``) may
+    come to rest: the end of the fall it leads to, if any, else the event's end."""
+    e = events[index]
+    fall = next((x for x in events if x.kind == "fall" and e.first < x.first <= last), None)
+    return int(fall.last) if fall is not None else int(e.last)

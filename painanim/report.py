@@ -143,6 +143,21 @@ class LoopSummary(_Record):
 
 
 @dataclass
+class EventSummary(_Record):
+    """The reaction-clip event the timeline reacts to (docs/design.md §9); frames are
+    the prepared reaction's (output rate)."""
+
+    kind: str
+    first: int
+    last: int
+    peak: int
+    strength: float
+    direction: str | None
+    from_side: str | None
+    posture: str | None
+
+
+@dataclass
 class PainReport(_Record):
     """Everything ``make_it_hurt`` chose and measured.  Frames are result frames at
     ``fps`` unless a name says ``source``; lengths in the motion's unit."""
@@ -184,6 +199,10 @@ class PainReport(_Record):
     palm_error_contact: float | None = None
     held_frames: int | None = None
     unreachable_held_frames: int | None = None
+    event: EventSummary | None = None   # None: reaction_range given, or no event found
+    event_reason: str = ""              # why that event (or why none)
+    loop_material: str = ""             # stationary stretch / settled tail / given
+    loop_note: str = ""                 # what was done to make it loop, if anything
 
 
 @functools.lru_cache(maxsize=8)

@@ -39,7 +39,7 @@ def test_boxing_clip_events(which):
     chosen = evs[i]
     assert chosen.kind in ("hit", "push") and 19.5 <= chosen.peak / fps <= 20.3, (chosen, why)
     # driven back and to the right (about equally): struck from the front-left
-    assert "fall" in why and chosen.from_side in ("front", "left")
+    assert "floors the body" in why and chosen.from_side in ("front", "left")
     (fall,) = _of(evs, "fall")
     assert 22.0 <= fall.first / fps < fall.last / fps <= 24.5
     seated = [e for e in _of(evs, "settled") if e.posture == "seated"]

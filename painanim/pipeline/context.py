@@ -76,6 +76,8 @@ def prepare(walk: Motion, reaction: Motion, settings: PainSettings, prepared: tu
     rates index the settings' ranges) given ``prepared = same_space(...)``."""
     W, R, fps = prepared
     world = R.forward_kinematics()
-    ranges = choose_ranges(W, R, settings, fps, walk_source=walk, reaction_source=reaction, reaction_world=world)
+    schedule = Schedule.from_settings(settings, fps)
+    ranges = choose_ranges(W, R, settings, fps, walk_source=walk, reaction_source=reaction, reaction_world=world,
+                           blend=schedule.blend)
     return Context(settings=settings, fps=fps, walk=W, reaction=R, reaction_world=world,
-                   reaction_source_fps=reaction.fps, ranges=ranges, schedule=Schedule.from_settings(settings, fps))
+                   reaction_source_fps=reaction.fps, ranges=ranges, schedule=schedule)

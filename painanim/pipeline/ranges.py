@@ -12,10 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import motiongraph, roles
+from .. import events, motiongraph, roles
 from ..motion import Motion
 from ..settings import PainSettings
 from . import walk as _walk
+
+LOOP_MIN_SECONDS = 1.0     # the stationary stretch the hurt loop prefers
+LOOP_SHORT_SECONDS = 0.4   # else the settled tail ends where a stationary stretch this long ends
+LOOP_TAIL_SECONDS = 2.0    # the settled tail's length (longer than the graph's tabu window)
 
 
 @dataclass(frozen=True)
@@ -31,6 +35,9 @@ class Ranges:
     walk_last: int
     walk_start: int         # where the approach (and the restart) begin
     walk_cycle: tuple | None  # (a, b): the walk may jump from b to a + 1
+    loop_material: str = "given"  # stationary stretch / short stationary stretch / settled tail / given
+    event: events.Event | None = None  # the event reacted to (reaction_range left to the tool)
+    event_reason: str = ""     # why that one
 
 
 def to_fps(frame, src_fps, dst_fps) -> int:
@@ -38,13 +45,14 @@ def to_fps(frame, src_fps, dst_fps) -> int:
     return int(round(frame * dst_fps / src_fps))
 
 
-def detect_hit(reaction: Motion, loop_first: int, world=None) -> int:
+def detect_hit(reaction: Motion, loop_first: int, world=None, earliest: int = 0) -> int:
     """The frame of the hit: where the head drops fastest relative to the pelvis.
 
     Searched between 6 s and 2 s before the stationary stretch (a hit throws the head
     before the character staggers and comes to rest); the head's height above the
     root-motion joint, smoothed over 0.1 s, falling fastest over 0.2 s marks it.
-    ``world`` may pass ``reaction.forward_kinematics()``.  Does not mutate ``reaction``.
+    ``world`` may pass ``reaction.forward_kinematics()``; the hit is not before
+    ``earliest``.  Does not mutate ``reaction``.
     """
     fps = reaction.fps
     p = reaction.world_positions() if world is None else world[0]
@@ -58,10 +66,10 @@ def detect_hit(reaction: Motion, loop_first: int, world=None) -> int:
     lag = max(1, int(round(0.2 * fps)))
     drop = np.full(len(rel), -np.inf)
     drop[lag:] = rel[:-lag] - rel[lag:]
-    lo = max(lag, loop_first - int(round(6.0 * fps)))
+    lo = max(lag, loop_first - int(round(6.0 * fps)), earliest + lag)
     hi = max(lo + 1, loop_first - int(round(2.0 * fps)))
     if hi <= lo or lo >= len(rel):
-        return max(0, loop_first - int(round(3.0 * fps)))
+        return max(earliest, min(loop_first - 1, loop_first - int(round(3.0 * fps))))
     return int(lo + np.argmax(drop[lo:hi]) - lag)
 
 
@@ -80,28 +88,76 @@ def clip_range(value, name: str, src_fps: float, fps: float, num_frames: int, sr
     return first, last
 
 
-def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, world, src_frames: int) -> tuple:
-    """``(r_first, r_last, l_first, l_last)``: the hit, the reaction's end, the loop."""
+def _event_span(R: Motion, fps: float, world) -> tuple:
+    """``(first, last, event, reason, rest_from)``: the reaction to the event
+    :func:`events.choose` picks (``event`` None and the whole clip when it finds none)
+    and the frame from which it may come to rest (:func:`events.settle_from`)."""
+    evs = events.analyze(R, world)
+    i, why = events.choose(evs, fps)
+    if i is None:
+        return 0, R.num_frames - 1, None, why, None
+    first, last = events.reaction_span(evs, i, R.num_frames, fps)
+    return first, last, evs[i], why, events.settle_from(evs, i, last)
+
+
+def _loop_material(R: Motion, search: tuple, fps: float, world) -> tuple:
+    """``(first, last, kind)``: what the hurt loop is made of, inside ``search``
+    (frames ``start .. stop-1``): the longest stationary stretch of ``LOOP_MIN_SECONDS``,
+    else the window's settled tail: its last ``LOOP_TAIL_SECONDS``, ending where a
+    shorter stationary stretch (``LOOP_SHORT_SECONDS``) ends if there is one (a short
+    hit or a stumble comes to rest there; the loop replays its small sway)."""
+    try:
+        first, last = motiongraph.longest_stationary_stretch(R, LOOP_MIN_SECONDS, search=search, world=world)
+        return first, last, "stationary stretch"
+    except ValueError:
+        pass
+    start, stop = search[0] or 0, search[1]
+    try:
+        _, end = motiongraph.longest_stationary_stretch(R, LOOP_SHORT_SECONDS, search=search, world=world)
+    except ValueError:
+        end = stop - 1
+    tail = max(2, int(round(LOOP_TAIL_SECONDS * fps)))
+    end = max(end, min(stop - 1, start + tail - 1))
+    return max(start, end - tail + 1), end, "settled tail"
+
+
+def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, world, src_frames: int,
+                     blend: int) -> dict:
+    """The hit, the reaction's end, the loop and what it is made of, the event."""
+    event, why, rest_from = None, "reaction_range given", None
     if s.reaction_range is not None:
         r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames, src_frames)
+        earliest = r_first
     else:
-        r_first, r_last = None, R.num_frames - 1
+        earliest, r_last, event, why, rest_from = _event_span(R, fps, world)
+        r_first = None
     if s.loop_range is not None:
         l_first, l_last = clip_range(s.loop_range, "loop_range", src_fps, fps, R.num_frames, src_frames)
+        kind = "given"
     else:
-        search = (r_first + int(round(1.0 * fps)) if r_first is not None else None, r_last + 1)
-        l_first, l_last = motiongraph.longest_stationary_stretch(R, search=search, world=world)
+        start = r_first + int(round(1.0 * fps)) if r_first is not None else (earliest or None)
+        if rest_from is not None:
+            start = max(start or 0, min(rest_from, r_last - 1))
+        l_first, l_last, kind = _loop_material(R, (start, r_last + 1), fps, world)
+    if r_first is None and kind == "settled tail" and event is not None:
+        r_first = max(earliest, event.first)   # a short reaction: the event is the hit
     if r_first is None:
-        r_first = detect_hit(R, l_first, world)
-    if not (r_first < l_first and l_last <= r_last):
+        r_first = detect_hit(R, l_first, world, earliest)
+    if kind == "settled tail" and l_first <= r_first + blend:
+        l_first = r_first + blend + 1   # the blend into the reaction comes first: a shorter tail
+    if not (r_first < l_first < l_last <= r_last):
         name = "loop_range" if s.loop_range is not None else "reaction_range"
         raise ValueError(f"setting {name!r}: the loop range must lie after the hit and inside the reaction "
                          f"range (hit {r_first}, loop {l_first}-{l_last}, last {r_last}, frames at {fps:g} fps)")
-    return r_first, r_last, l_first, l_last
+    return dict(r_first=r_first, r_last=r_last, l_first=l_first, l_last=l_last, material=kind, event=event,
+                reason=why)
 
 
-def _loop_reference(R: Motion, l_first: int, l_last: int, fps: float, world) -> int:
-    """The loop starts on its reference posture, the first stationary frame of its range."""
+def _loop_reference(R: Motion, l_first: int, l_last: int, fps: float, world, material: str) -> int:
+    """The loop starts on its reference posture, the first stationary frame of its range
+    (its first frame when the material is a settled tail, which need not be still)."""
+    if material == "settled tail":
+        return l_first
     still = motiongraph.stationary_frames(R, world=world)[l_first:l_last + 1]
     if not still.any():
         raise ValueError(f"setting 'loop_range': no stationary frame in {l_first}..{l_last} (at {fps:g} fps)")
@@ -123,14 +179,15 @@ def _walk_ranges(W: Motion, s: PainSettings, src_fps: float, fps: float, src_fra
 
 
 def choose_ranges(W: Motion, R: Motion, s: PainSettings, fps: float, *, walk_source: Motion, reaction_source: Motion,
-                  reaction_world) -> Ranges:
+                  reaction_world, blend: int) -> Ranges:
     """The :class:`Ranges` of the prepared clips ``W`` and ``R`` (output rate); the
     settings' ranges are in frames of ``walk_source`` / ``reaction_source`` (the clips as
-    given, at their own rates).  Raises ValueError naming the setting when a range does
-    not fit.  Mutates nothing."""
-    r_first, r_last, l_first, l_last = _reaction_ranges(R, s, reaction_source.fps, fps, reaction_world,
-                                                        reaction_source.num_frames)
-    ref = _loop_reference(R, l_first, l_last, fps, reaction_world)
+    given, at their own rates); ``blend`` is the impact's blend (frames), which a loop
+    made of a settled tail starts after.  Raises ValueError naming the setting when a
+    range does not fit.  Mutates nothing."""
+    r = _reaction_ranges(R, s, reaction_source.fps, fps, reaction_world, reaction_source.num_frames, blend)
+    ref = _loop_reference(R, r["l_first"], r["l_last"], fps, reaction_world, r["material"])
     w_first, w_last, w_start, cycle = _walk_ranges(W, s, walk_source.fps, fps, walk_source.num_frames)
-    return Ranges(reaction_first=r_first, reaction_last=r_last, loop_first=l_first, loop_last=l_last,
-                  loop_reference=ref, walk_first=w_first, walk_last=w_last, walk_start=w_start, walk_cycle=cycle)
+    return Ranges(reaction_first=r["r_first"], reaction_last=r["r_last"], loop_first=r["l_first"],
+                  loop_last=r["l_last"], loop_reference=ref, walk_first=w_first, walk_last=w_last, walk_start=w_start,
+                  walk_cycle=cycle, loop_material=r["material"], event=r["event"], event_reason=r["reason"])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 
 from ..motion import Motion
-from ..report import HandOptions, LoopSummary, PainReport, PainSchedule, Transition
+from ..report import EventSummary, HandOptions, LoopSummary, PainReport, PainSchedule, Transition
 from .context import Context
 from .hand import Hand
 from .hurt_loop import HurtLoop
@@ -37,6 +37,9 @@ def build_report(ctx: Context, loop: HurtLoop, rec: Recovery, arm: Hand, figures
     rg, fps = ctx.ranges, ctx.fps
     figures = dict(figures)
     figures["transitions"] = [Transition(**t) for t in figures["transitions"]]
+    ev = rg.event
+    event = None if ev is None else EventSummary(ev.kind, ev.first, ev.last, ev.peak, ev.strength, ev.direction,
+                                                 ev.from_side, ev.posture)
     return PainReport(
         fps=fps, settings=ctx.settings.to_dict(), seconds=seconds,
         reaction_range=[rg.reaction_first, rg.reaction_last], loop_range=[rg.loop_first, rg.loop_last],
@@ -47,4 +50,5 @@ def build_report(ctx: Context, loop: HurtLoop, rec: Recovery, arm: Hand, figures
         hand_options=HandOptions(**arm.options), impact_bone=final.skeleton.names[arm.bone],
         impact_point=arm.point.tolist(), palm_point=arm.contact.tolist(), stages=[list(st) for st in stages],
         stage_seconds={st[0]: (st[2] - st[1] + 1) / fps for st in stages}, frames=final.num_frames,
-        full_return_frame=int(full_return), pain=_schedule(ctx), loop=_loop_summary(ctx, loop, rec), **figures)
+        full_return_frame=int(full_return), pain=_schedule(ctx), loop=_loop_summary(ctx, loop, rec),
+        event=event, event_reason=rg.event_reason, loop_material=rg.loop_material, loop_note=loop.note, **figures)

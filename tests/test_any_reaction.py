@@ -1,0 +1,92 @@
+"""Any reaction clip a user brings gives a complete timeline (docs/design.md §5, §9).
+
+Fixtures built from the real clips: the boxing clip's standing stagger alone (19.8-21.5 s,
+no still segment), the boxing clip repeated three times as one long take, the two LaFAN1
+takes with the reaction range left to the tool and with a range around one event.  Each
+is baked with the CMU walk and a Bandai walk; each must tile its stages, end in the walk,
+keep bone lengths, never freeze the hurt loop and say which event it reacted to.
+"""
+
+import numpy as np
+import pytest
+from clips import read_clip
+
+from painanim import pipeline
+from painanim.motion import concat
+from painanim.settings import PainSettings
+
+BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
+FALLS = "lafan1/fallAndGetUp3_subject1.bvh"
+PUSHES = "lafan1/push1_subject2.bvh"
+WALKS = {"cmu": "cmu/cmu_131_01_start_walk_stop.bvh", "bandai": "bandai/bandai_d2_walk_normal.bvh"}
+
+
+def _reaction(name):
+    box = read_clip(BOXING)
+    if name == "stagger_only":
+        return box.frames(1980, 2151), {}
+    if name == "boxing_x3":
+        return concat([box, box, box]), {}
+    if name == "falls_auto":
+        return read_clip(FALLS), {}
+    if name == "one_fall":
+        return read_clip(FALLS), {"reaction_range": (240, 420)}
+    if name == "pushes_auto":
+        return read_clip(PUSHES), {}
+    if name == "one_shove":
+        return read_clip(PUSHES), {"reaction_range": (700, 800)}
+    raise KeyError(name)
+
+
+CASES = ["stagger_only", "boxing_x3", "falls_auto", "one_fall", "pushes_auto", "one_shove"]
+
+
+@pytest.fixture(scope="module")
+def results():
+    return {}
+
+
+def _result(results, case, walk):
+    if (case, walk) not in results:
+        reaction, kw = _reaction(case)
+        results[case, walk] = pipeline.make_it_hurt(read_clip(WALKS[walk]), reaction, PainSettings(**kw))
+    return results[case, walk]
+
+
+@pytest.mark.parametrize("walk", list(WALKS))
+@pytest.mark.parametrize("case", CASES)
+def test_every_reaction_gives_a_complete_timeline(results, case, walk):
+    r = _result(results, case, walk)
+    rep, F = r.report, r.motion.num_frames
+    body = [s for s in r.stages if s[0] in pipeline.BODY_STAGES]
+    assert [s[0] for s in body] == list(pipeline.BODY_STAGES)
+    assert body[0][1] == 0 and body[-1][2] == F - 1
+    assert all(b[1] == a[2] + 1 for a, b in zip(body, body[1:])), body
+    assert all(s[2] >= s[1] for s in body if s[0] != "recovery")
+    height = r.motion.figure_height()
+    assert rep.bone_length_error < 1e-6 * height
+    assert rep.final_walk_frames > 0 and rep.final_walk_error < 1e-6 * height   # it ends in the walk
+    # the hurt loop moves (never a frozen pose)
+    _, lo, hi = r.stage("hurt_loop")
+    pos = r.motion.world_positions()[lo:hi + 1]
+    assert np.linalg.norm(np.diff(pos, axis=0), axis=-1).max() > 1e-4 * height
+    assert rep.loop_material in ("stationary stretch", "settled tail")
+    assert np.all(np.isfinite(r.motion.rotations)) and np.all(np.isfinite(r.motion.translations))
+
+
+@pytest.mark.parametrize("case", ["falls_auto", "pushes_auto", "boxing_x3"])
+def test_long_takes_react_to_one_event_and_say_which(results, case):
+    r = _result(results, case, "cmu")
+    rep = r.report
+    assert rep.event is not None and rep.event.kind in ("hit", "push") and rep.event_reason
+    assert rep.reaction_range[0] <= rep.hit_frame <= rep.event.last
+    # one event's reaction, not the whole take
+    assert (rep.reaction_range[1] - rep.reaction_range[0]) / rep.fps < 15.0
+    if case == "pushes_auto":
+        assert abs(rep.event.peak / rep.fps - 12.2) < 0.6   # the first shove, while standing
+
+
+def test_a_range_given_keeps_its_hit_and_reports_no_event(results):
+    r = _result(results, "one_shove", "cmu")
+    assert r.report.event is None and r.report.event_reason == "reaction_range given"
+    assert r.report.hit_frame == round(700 * 30 / 30)
