@@ -248,17 +248,18 @@ def rest_is_upright(skeleton: Skeleton, rolemap: RoleMap = None) -> bool:
 
 # -- the retarget ----------------------------------------------------------------------------------------------
 def _target_info(target, source: Motion, target_up, target_unit):
-    if hasattr(target, "skeleton") and hasattr(target, "rotations"):
-        skel = target.skeleton
-        up = target_up or target.up
-        unit = target_unit or target.unit
+    """(skeleton, up axis letter, unit) of a retarget's ``target``, a Skeleton or a Motion.
+
+    A Motion gives its skeleton, up axis and unit; a Skeleton takes the source's. The
+    explicit ``target_up`` / ``target_unit`` win. Raises TypeError for anything else.
+    """
+    if isinstance(target, Motion):
+        skel, up, unit = target.skeleton, target.up, target.unit
+    elif isinstance(target, Skeleton):
+        skel, up, unit = target, source.up, source.unit
     else:
-        skel = target
-        up = target_up or getattr(target, "up", None) or source.up
-        unit = target_unit or getattr(target, "unit", None) or source.unit
-    if not (hasattr(skel, "parents") and hasattr(skel, "offsets")):
         raise TypeError(f"target must be a Skeleton or a Motion, got {type(target).__name__}")
-    return skel, up.strip("+").upper(), unit
+    return skel, (target_up or up).strip("+").upper(), target_unit or unit
 
 
 def axis_change(from_up: str, to_up: str) -> np.ndarray:

@@ -4,6 +4,18 @@ Core tests (numpy only) need nothing from here.  Blender tests ask for the ``bl`
 fixture: it imports the PyPI ``bpy`` module with a throw-away user directory (never
 the user's real config), enables the extension from a temporary extension repository
 that links to this checkout, and resets to an empty file before each test.
+
+One core, one module object.  Tests import the core as ``painanim`` (the repository root
+is put on ``sys.path`` below), and the enabled extension imports it relatively as
+``bl_ext.painanim_dev.painanim.painanim``.  Left alone, Python would load every core
+file twice, once per name, and a ``Motion`` made by a test would not be a ``Motion`` to
+the extension.  So before enabling the extension, :func:`share_core` imports every core
+module under its plain name and enters the same module objects in ``sys.modules`` under
+the extension's names too; the extension's ``from ..painanim import pipeline`` then finds
+them there and loads nothing.  Nothing else is patched: no import hook, no module
+renamed, the core's own relative imports see the plain names.  ``test_one_core.py``
+checks that each core file is loaded once and that the extension uses those objects.
+``tools/blender_env.py`` does the same for the tools.
 """
 
 from __future__ import annotations
@@ -27,6 +39,27 @@ if str(REPO) not in sys.path:
 
 REPO_MODULE = "painanim_dev"
 ADDON_MODULE = f"bl_ext.{REPO_MODULE}.painanim"
+
+
+def share_core(extension_module: str) -> None:
+    """Make the extension ``extension_module`` use the core imported as ``painanim``.
+
+    Imports ``painanim`` and every module of it (subpackages included) and enters each
+    in ``sys.modules`` under ``<extension_module>.painanim...`` as well.  Call it before
+    the extension is first imported.  Raises RuntimeError if the extension's copy of the
+    core is already loaded (too late to share it).  The same as ``tools/blender_env.py``'s.
+    """
+    import importlib
+    import pkgutil
+
+    import painanim
+
+    alias = f"{extension_module}.painanim"
+    if sys.modules.get(alias, painanim) is not painanim:
+        raise RuntimeError(f"{alias} is already a separate module")
+    sys.modules[alias] = painanim
+    for info in pkgutil.walk_packages(painanim.__path__, "painanim."):
+        sys.modules[alias + info.name[len("painanim"):]] = importlib.import_module(info.name)
 
 
 def all_bvh_files():
@@ -64,6 +97,7 @@ def _blender_session():
     (repo_parent / "painanim").symlink_to(REPO, target_is_directory=True)
     repo = bpy.context.preferences.extensions.repos.new(
         name=REPO_MODULE, module=REPO_MODULE, custom_directory=str(repo_parent), source="USER")
+    share_core(ADDON_MODULE)  # before the extension is imported: see the module docstring
     mod = addon_utils.enable(ADDON_MODULE, default_set=True, handle_error=_raise)
     assert mod is not None, "the extension did not enable"
     yield _Blender(bpy, mod)

@@ -3,6 +3,12 @@
 For scripts run with the PyPI ``bpy`` module (demo, bench, batch): import this module
 before anything imports ``bpy``; ``enable()`` returns the extension's module name.  The
 user's real Blender configuration is never read or written.
+
+One core: scripts import the core as ``painanim`` (the repository root is put on
+``sys.path``) and the extension imports it as ``bl_ext.painanim_checkout.painanim.painanim``.
+``enable()`` first enters the plain modules in ``sys.modules`` under the extension's
+names too (:func:`share_core`), so both names are the same module objects and no core
+file is loaded twice (the test suite does the same: see ``tests/conftest.py``).
 """
 
 from __future__ import annotations
@@ -30,6 +36,27 @@ def _raise(exc):
     raise exc
 
 
+def share_core(extension_module: str) -> None:
+    """Make the extension ``extension_module`` use the core imported as ``painanim``.
+
+    Imports ``painanim`` and every module of it (subpackages included) and enters each
+    in ``sys.modules`` under ``<extension_module>.painanim...`` as well.  Call it before
+    the extension is first imported.  Raises RuntimeError if the extension's copy of the
+    core is already loaded (too late to share it).
+    """
+    import importlib
+    import pkgutil
+
+    import painanim
+
+    alias = f"{extension_module}.painanim"
+    if sys.modules.get(alias, painanim) is not painanim:
+        raise RuntimeError(f"{alias} is already a separate module")
+    sys.modules[alias] = painanim
+    for info in pkgutil.walk_packages(painanim.__path__, "painanim."):
+        sys.modules[alias + info.name[len("painanim"):]] = importlib.import_module(info.name)
+
+
 def enable() -> str:
     """Enable the extension (once per process) and return its module name."""
     if "module" in _state:
@@ -42,6 +69,7 @@ def enable() -> str:
     (parent / "painanim").symlink_to(REPO, target_is_directory=True)
     bpy.context.preferences.extensions.repos.new(name=REPO_MODULE, module=REPO_MODULE,
                                                  custom_directory=str(parent), source="USER")
+    share_core(MODULE)  # before the extension is imported: see the module docstring
     _state["module"] = addon_utils.enable(MODULE, default_set=True, handle_error=_raise)
     _state["parent"] = parent
     atexit.register(disable)
