@@ -4,7 +4,11 @@
 The file is parsed by the numpy core (``painanim.bvh``), converted to Blender space
 explicitly (``painanim.space.to_blender``: axes as options, scale given or guessed),
 optionally resampled, and keyed through :mod:`.rig` and :mod:`.keys`.  Nothing in the scene changes
-until the file has parsed; if anything fails later, what was created is removed.
+until the file has parsed and passed the checks of docs/design.md §11 (coordinates
+finite and within 100 km at the chosen scale, frames inside Blender's range, a scene
+rate Blender can hold, a resampled result within ``painanim.resample``'s budget, every
+key finite before it is written); if anything fails later, what was created is removed
+and the scene's frame rate and range, active object, selection and mode come back.
 """
 
 from __future__ import annotations
@@ -13,7 +17,10 @@ import os
 
 import bpy
 
+import numpy as np
+
 from ..painanim import bvh, pose, resample, space
+from ..painanim.motion import reorder_joints
 from . import keys, scene
 from .rig import MAX_NAME_BYTES, blender_names, build_armature, rig_from_armature
 
@@ -49,6 +56,91 @@ def _scale_of(ch, scale):
     return float(scale), "given"
 
 
+# What an import may make (docs/design.md §11): coordinates and key values that stay
+# finite and meaningful in Blender's float32 keys, frames inside Blender's frame range,
+# a scene rate Blender can hold, and resampled results within painanim.resample's budget.
+MAX_COORDINATE_M = 1e5          # any bone head or location, metres (100 km)
+MAX_ANGLE_DEG = 1e7             # a rotation channel of the file, degrees
+MAX_KEY_VALUE = 1e7             # any key written (metres, radians, quaternion parts)
+LAST_FRAME = 1_048_574          # Blender's frame range is -LAST_FRAME..LAST_FRAME
+SCENE_FPS_RANGE = (1e-3, 32767.0)
+
+
+def check_clip(ch, factor, unit, name) -> None:
+    """ValueError with the reason unless the parsed file ``ch`` scaled by ``factor``
+    (metres per file unit) keeps every coordinate finite and within MAX_COORDINATE_M
+    and every rotation channel within MAX_ANGLE_DEG, and its frame rate is a positive
+    finite number.  Pure: nothing in Blender is touched, ``ch`` is not changed."""
+    if not (0 < factor < np.inf):
+        raise ValueError(f"{name}: scale {factor:.4g} ({unit}) is not a positive finite number")
+    if not (0 < ch.fps < np.inf):
+        raise ValueError(f"{name}: frame rate {ch.fps:.4g} fps is not a positive finite number")
+    skel = ch.skeleton
+    parts = [("OFFSET", np.abs(skel.offsets)), ("End Site", np.abs(np.nan_to_num(skel.end_sites)))]
+    pos_cols = [c for pos, _rot in ch.joint_columns() for c in pos if c >= 0]
+    rot_cols = [c for _pos, rot in ch.joint_columns() for c in rot if c >= 0]
+    if pos_cols:
+        parts.append(("position channel", np.abs(ch.values[:, pos_cols])))
+    with np.errstate(all="ignore"):
+        for what, values in parts:
+            biggest = float(values.max(initial=0.0))
+            if not biggest * factor <= MAX_COORDINATE_M:
+                raise ValueError(f"{name}: a{'n' if what[0] in 'OE' else ''} {what} of {biggest:.4g} file units at "
+                                 f"scale {factor:.4g} ({unit}) is {biggest * factor:.4g} m; coordinates must "
+                                 f"stay within {MAX_COORDINATE_M:.0e} m (set the Scale Factor)")
+        biggest = float(np.abs(ch.values[:, rot_cols]).max(initial=0.0)) if rot_cols else 0.0
+    if not biggest <= MAX_ANGLE_DEG:
+        raise ValueError(f"{name}: a rotation channel of {biggest:.4g} degrees; at most {MAX_ANGLE_DEG:.0e}")
+
+
+def check_frames(name, num_frames, frame_start, fps=None) -> None:
+    """ValueError unless frames ``frame_start .. frame_start + num_frames - 1`` are inside
+    Blender's frame range, and ``fps`` (the rate Set Scene Rate would set, if given) is
+    one a scene can hold."""
+    last = frame_start + num_frames - 1
+    if not (-LAST_FRAME <= frame_start and last <= LAST_FRAME):
+        raise ValueError(f"{name}: {num_frames:,} frames from frame {frame_start} end at frame {last:,}, "
+                         f"after Blender's last frame {LAST_FRAME:,}")
+    lo, hi = SCENE_FPS_RANGE
+    if fps is not None and not lo <= fps <= hi:
+        raise ValueError(f"{name}: the file's rate {fps:.4g} fps is outside what a scene can be set to "
+                         f"({lo:g} .. {hi:g} fps); use One Key per Frame or Resample to Scene")
+
+
+def check_keys(name, curves, values) -> None:
+    """ValueError naming the curve unless every value of ``values`` (one array per curve
+    of ``curves``, as for ``keys.write_curves``) is finite and within MAX_KEY_VALUE:
+    no NaN or inf ever goes into an action."""
+    for (path, index), col in zip(curves, values):
+        col = np.asarray(col)
+        with np.errstate(all="ignore"):
+            ok = bool(np.all(np.abs(col) <= MAX_KEY_VALUE))
+        if not ok:
+            bad = col[~(np.abs(col) <= MAX_KEY_VALUE)][0]
+            raise ValueError(f"{name}: the import would key {path}[{index}] = {bad:.4g}; keys must be finite "
+                             f"and within {MAX_KEY_VALUE:.0e}")
+
+
+def _prepare(ch, name, *, scale, axis_forward, axis_up, fps_mode, scene_rate, frame_start, motion_needed):
+    """Everything an import computes before it touches Blender, checked: returns
+    ``(factor, unit, motion or None, num_frames, fps)``; ValueError with the reason."""
+    factor, unit = _scale_of(ch, scale)
+    check_clip(ch, factor, unit, name)
+    motion = None
+    num_frames, fps = ch.num_frames, ch.fps
+    if motion_needed or fps_mode == "RESAMPLE":
+        motion = space.to_blender(ch.to_motion(), factor, axis_forward, axis_up)
+        if fps_mode == "RESAMPLE":
+            try:
+                resample.resampled_frames(motion.num_frames, motion.fps, scene_rate, len(motion.skeleton))
+            except ValueError as exc:
+                raise ValueError(f"{name}: {exc}; use One Key per Frame") from None
+            motion = resample.resample(motion, scene_rate)
+        num_frames, fps = motion.num_frames, motion.fps
+    check_frames(name, num_frames, frame_start, ch.fps if fps_mode == "SET_SCENE" else None)
+    return factor, unit, motion, num_frames, fps
+
+
 def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", frame_start=1,
          fps_mode="KEEP", action_name="", rotation_mode="NATIVE", update_scene_range=True,
          target=None, roles=None, target_roles=None, cyclic=False, channels=None, report=print):
@@ -64,30 +156,28 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     one of FPS_MODES; ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as
     Blender's importer) or "QUATERNION"; ``cyclic`` loops the action (a Cycles modifier
     on every curve); ``channels`` the file already parsed (``painanim.bvh.read_channels``).
-    Raises ``painanim.bvh.BvhError`` for a malformed file, before anything in the scene
-    changes.
+    Raises ``painanim.bvh.BvhError`` for a malformed file and ValueError for one that
+    cannot be imported (:func:`check_clip`, :func:`check_frames`, the resampling budget,
+    non-finite keys, retargeting); either way the scene is as it was.
     """
     ch = channels if channels is not None else bvh.read_channels(filepath, report=report)
     name = bpy.path.display_name_from_filepath(os.fspath(filepath))
     if target is None:
         _fit_bone_names(ch, name, report)
-    factor, unit = _scale_of(ch, scale)
     sc = context.scene
-    motion = None
-    if target is not None or fps_mode == "RESAMPLE":
-        motion = space.to_blender(ch.to_motion(), factor, axis_forward, axis_up)
-        if fps_mode == "RESAMPLE":
-            motion = resample.resample(motion, scene.scene_fps(sc))
+    factor, unit, motion, num_frames, fps = _prepare(
+        ch, name, scale=scale, axis_forward=axis_forward, axis_up=axis_up, fps_mode=fps_mode,
+        scene_rate=scene.scene_fps(sc), frame_start=frame_start, motion_needed=target is not None)
     if target is not None:
         return _load_onto(context, target, motion, name, filepath, frame_start=frame_start,
                           action_name=action_name, fps_mode=fps_mode, roles=roles, target_roles=target_roles,
                           update_scene_range=update_scene_range, cyclic=cyclic, report=report)
-    created_ob = created_arm = created_action = None
-    old = _frame_settings(sc)
+    state = SceneState(context)
+    made = [None, None, None]
     try:
         skeleton = (motion or space.to_blender(ch.rest_motion(), factor, axis_forward, axis_up)).skeleton
         ob, rig = build_armature(context, skeleton, name)
-        created_ob, created_arm = ob, ob.data
+        made[:2] = ob, ob.data
         file_modes = {n: "QUATERNION" if rotation_mode == "QUATERNION" else (o or "XYZ")
                       for n, o in zip(skeleton.names, skeleton.rot_orders)}
         modes = [file_modes[n] for n in rig.skeleton.names]
@@ -99,31 +189,34 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
             curves, values, groups = keys.pose_curves(
                 rig.skeleton.names, [(in_rig[j], v) for j, v in locs],
                 sorted(((in_rig[j], v) for j, v in rots), key=lambda item: item[0]), modes)
-            action, _slot = keys.write_pose_curves(ob, rig, curves, values, groups, ch.num_frames,
-                                                    action_name=action_name or name, frame_start=frame_start,
-                                                    rotation_mode=modes, owned=False, handles=False)
-            num_frames, fps = ch.num_frames, ch.fps
         else:
-            action, _slot = keys.write_motion(ob, motion, rig, action_name=action_name or name,
-                                               frame_start=frame_start, rotation_mode=modes, owned=False,
-                                               handles=False)
-            num_frames, fps = motion.num_frames, motion.fps
-        created_action = action
-        action["painanim_source"] = os.path.basename(os.fspath(filepath))
-        if cyclic:
-            keys.make_cyclic(action)
-        if fps_mode == "SET_SCENE":
-            scene.set_scene_fps(sc, fps)
-        if update_scene_range:
-            last = frame_start + num_frames - 1
-            if sc.frame_end < last:
-                sc.frame_end = last
+            if motion.skeleton.names != rig.skeleton.names:
+                motion = reorder_joints(motion, rig.skeleton.names)
+            curves, values, groups = keys.pose_channels(motion, rig, rotation_mode=modes)
+        check_keys(name, curves, values)
+        action, _slot = keys.write_pose_curves(ob, rig, curves, values, groups, num_frames,
+                                                action_name=action_name or name, frame_start=frame_start,
+                                                rotation_mode=modes, owned=False, handles=False)
+        made[2] = action
+        _finish(sc, action, filepath, frame_start, num_frames, fps_mode, fps, cyclic, update_scene_range)
     except Exception:
-        _take_back(sc, old, [(created_ob, created_arm, created_action)])
+        state.restore(context, [tuple(made)])
         raise
     report({"INFO"}, f"Imported {name}: {len(skeleton)} bones, {num_frames} frames "
                      f"at {fps:.4g} fps, scale {factor:.4g} ({unit})")
     return ob, action
+
+
+def _finish(sc, action, filepath, frame_start, num_frames, fps_mode, fps, cyclic, update_scene_range) -> None:
+    """What every import does after its keys are written: the source name, Loop, the
+    scene's rate (Set Scene Rate) and end frame (Extend Scene Range)."""
+    action["painanim_source"] = os.path.basename(os.fspath(filepath))
+    if cyclic:
+        keys.make_cyclic(action)
+    if fps_mode == "SET_SCENE":
+        scene.set_scene_fps(sc, fps)
+    if update_scene_range:
+        sc.frame_end = max(sc.frame_end, frame_start + num_frames - 1)
 
 
 def load_files(context, paths, *, report=print, **options) -> list:
@@ -131,39 +224,77 @@ def load_files(context, paths, *, report=print, **options) -> list:
 
     All or nothing: every file is parsed before the scene changes (a malformed one
     raises ``BvhError`` naming it), and if an import fails after others went in, what
-    this call made is removed again and the scene's frame rate and range come back.
+    this call made is removed again and the scene comes back as it was (frame rate and
+    range, active object, selection, mode).  Anything else that goes wrong with a file
+    (a number out of range, too many frames, no memory) is a ValueError naming it.
     """
     paths = [os.fspath(p) for p in paths]
-    parsed = [bvh.read_channels(path, report=report) for path in paths]
-    sc = context.scene
-    old = _frame_settings(sc)
+    parsed = [_named_errors(path, bvh.read_channels, path, report=report) for path in paths]
+    state = SceneState(context)
     made = []
     try:
         for path, ch in zip(paths, parsed):
-            made.append(load(context, path, channels=ch, report=report, **options))
+            made.append(_named_errors(path, load, context, path, channels=ch, report=report, **options))
     except Exception:
         target = options.get("target")
-        _take_back(sc, old, [(None, None, action) if ob == target else (ob, ob.data, action)
-                             for ob, action in made])
+        state.restore(context, [(None, None, action) if ob == target else (ob, ob.data, action)
+                                for ob, action in made])
         raise
     return made
 
 
-def _frame_settings(sc) -> tuple:
-    return sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end
+def _named_errors(path, fn, *args, **kwargs):
+    """``fn(*args, **kwargs)``; a ValueError that does not name the file, or an
+    arithmetic or memory error, becomes a ValueError naming it."""
+    name = bpy.path.display_name_from_filepath(path)
+    try:
+        return fn(*args, **kwargs)
+    except ValueError as exc:
+        if name in str(exc):
+            raise
+        raise ValueError(f"{name}: {exc}") from None
+    except (ArithmeticError, MemoryError, RecursionError) as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"{name}: cannot import ({type(exc).__name__}: {reason})") from None
 
 
-def _take_back(sc, frame_settings, made) -> None:
-    """Remove what imports made (``(object, armature, action)``, None where one made
-    none), newest first, and put the scene's frame rate and range back."""
-    for ob, arm, action in reversed(made):
-        if action is not None:
-            bpy.data.actions.remove(action)
-        if ob is not None:
-            bpy.data.objects.remove(ob)
-        if arm is not None:
-            bpy.data.armatures.remove(arm)
-    sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end = frame_settings
+class SceneState:
+    """What an import may change in the scene, captured so a failed import can put it
+    back: frame rate and range, current frame, active object, selection and mode."""
+
+    def __init__(self, context):
+        sc = context.scene
+        self.frames = (sc.render.fps, sc.render.fps_base, sc.frame_start, sc.frame_end, sc.frame_current)
+        view_layer = context.view_layer
+        active = view_layer.objects.active
+        self.active = active.name if active is not None else None
+        self.mode = active.mode if active is not None else "OBJECT"
+        self.selected = {o.name for o in view_layer.objects if o.select_get()}
+
+    def restore(self, context, made) -> None:
+        """Remove what imports made (``(object, armature, action)``, None where one made
+        none), newest first, and put the captured state back."""
+        for ob, arm, action in reversed(made):
+            if action is not None:
+                bpy.data.actions.remove(action)
+            if ob is not None:
+                bpy.data.objects.remove(ob)
+            if arm is not None:
+                bpy.data.armatures.remove(arm)
+        sc = context.scene
+        r = sc.render
+        r.fps, r.fps_base, sc.frame_start, sc.frame_end, sc.frame_current = self.frames
+        objects = context.view_layer.objects
+        for o in objects:
+            if o.select_get() != (o.name in self.selected):
+                o.select_set(o.name in self.selected)
+        active = objects.get(self.active) if self.active is not None else None
+        if active is not None:
+            objects.active = active
+            if active.mode != self.mode:
+                bpy.ops.object.mode_set(mode=self.mode)
+        elif self.active is None and objects.active is not None:
+            objects.active = None
 
 
 def parse_role_overrides(text: str) -> dict:
@@ -179,6 +310,9 @@ def parse_role_overrides(text: str) -> dict:
 
 def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name, fps_mode, roles,
                target_roles, update_scene_range, cyclic, report):
+    """:func:`load` onto the armature ``ob``: ``motion`` (Blender space, resampled if
+    asked) retargeted onto it and written as a new action, not assigned; the keys are
+    checked before anything is made."""
     from ..painanim import retarget
     from ..painanim import roles as _roles
 
@@ -198,17 +332,23 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
     for w in on_rig.warnings:
         if w.startswith(retarget.UNMATCHED_PREFIX):
             unmatched = w[len(retarget.UNMATCHED_PREFIX):].split(", ")
-    sc = context.scene
-    action, _slot = keys.write_motion(ob, on_rig, rig, action_name=action_name or name, frame_start=frame_start,
-                                       rotation_mode="KEEP", assign=False, owned=False,
-                                       handles=False)
-    action["painanim_source"] = os.path.basename(os.fspath(filepath))
-    if cyclic:
-        keys.make_cyclic(action)
-    if fps_mode == "SET_SCENE":
-        scene.set_scene_fps(sc, motion.fps)
-    if update_scene_range:
-        sc.frame_end = max(sc.frame_end, frame_start + on_rig.num_frames - 1)
+    if on_rig.skeleton.names != rig.skeleton.names:
+        on_rig = reorder_joints(on_rig, rig.skeleton.names)
+    # Each bone keyed in the rotation mode it has: nothing about the user's bones changes.
+    modes = [ob.pose.bones[n].rotation_mode for n in rig.skeleton.names]
+    curves, values, groups = keys.pose_channels(on_rig, rig, rotation_mode=modes)
+    check_keys(name, curves, values)
+    state = SceneState(context)
+    action = None
+    try:
+        action, _slot = keys.write_pose_curves(ob, rig, curves, values, groups, on_rig.num_frames,
+                                                action_name=action_name or name, frame_start=frame_start,
+                                                assign=False, owned=False, handles=False)
+        _finish(context.scene, action, filepath, frame_start, on_rig.num_frames, fps_mode, motion.fps, cyclic,
+                update_scene_range)
+    except Exception:
+        state.restore(context, [(None, None, action)])
+        raise
     if unmatched:
         report({"WARNING"}, f"{len(unmatched)} bones of {ob.name} have no match in {name} and keep their rest "
                             f"pose: {', '.join(unmatched[:12])}{' ...' if len(unmatched) > 12 else ''}")

@@ -117,8 +117,9 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
                 update_scene_range=self.update_scene_range, target=target, roles=src_roles,
                 target_roles=dst_roles, cyclic=self.use_cyclic, report=self.report,
             )
-        except (BvhError, OSError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
+        except (BvhError, OSError, ValueError, TypeError, ArithmeticError, MemoryError, RuntimeError) as exc:
+            # load_files has put the scene back as it was (docs/design.md §11).
+            self.report({"ERROR"}, str(exc).strip() or type(exc).__name__)
             return {"CANCELLED"}
         if len(paths) > 1:
             self.report({"INFO"}, f"Imported {len(paths)} files")

@@ -621,7 +621,11 @@ def retarget(source: Motion, target, roles=None, *, source_roles=None, target_ro
         warnings.append(UNMATCHED_PREFIX + ", ".join(unmatched))
 
     trans = src.translations.copy() if same else np.broadcast_to(tskel.offsets, (src.num_frames, Jt, 3)).copy()
-    ratio = _leg_length(tskel, tskel.offsets, trm) / _leg_length(sskel, s_off, srm)
+    s_leg, t_leg = _leg_length(sskel, s_off, srm), _leg_length(tskel, tskel.offsets, trm)
+    if not (0 < s_leg < np.inf and 0 < t_leg < np.inf and 0 < t_leg / s_leg < np.inf):
+        raise ValueError(f"cannot scale the clip onto the target: leg lengths {s_leg:.4g} (source) "
+                         f"and {t_leg:.4g} (target) must be positive and finite")
+    ratio = t_leg / s_leg
     trans = _root_translations(s, t, src, s_pos, s_rot, trans, G, local, ratio, u, ground)
     fwd = space.axis_name(t.frames["pelvis"][:, 2])
     return Motion(skeleton=tskel.copy(), translations=trans, rotations=local, fps=src.fps, up=t_up,
