@@ -2,12 +2,16 @@
 
 One PropertyGroup per armature object mirrors ``painanim.settings.PainSettings`` in
 Blender's terms: clips are actions, ranges are scene frames of those actions, times are
-seconds, lengths are metres (the armature's space).  ``to_pain_settings`` converts it.
-The last bake's stage ranges and quality figures are stored here too, for the panel.
+seconds, lengths are metres (the armature's space).  Its settings properties are built
+from the PainSettings fields' metadata (:func:`property_definitions`): labels, tooltips,
+units, limits and choices are declared once, in the core.  ``to_pain_settings`` and
+``from_pain_settings`` convert both ways.  The clips, where the bake goes, and the last
+bake's stage ranges and quality figures are this group's own properties.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import bpy
@@ -22,26 +26,17 @@ from bpy.props import (
     StringProperty,
 )
 
-CURVE_ITEMS = (
-    ("ease_in_out", "Ease In Ease Out", "Slow out of the first clip and slow into the second"),
-    ("linear", "Linear", "Constant blend speed"),
-    ("sine", "Sine", "Fast start, slow end"),
-    ("parabolic", "Parabolic", "Slow start, fast end"),
-)
-HAND_ITEMS = (
-    ("right", "Right", "The right hand reaches for the impact point (as in the paper)"),
-    ("left", "Left", "The left hand reaches for the impact point"),
-    ("auto", "Automatic", "The hand nearer to the impact point reaches"),
-)
-ALIGN_ITEMS = (
-    ("ground", "Ground + Heading", "Align on the ground plane and turn to the same heading"),
-    ("xyz", "Full Translation", "Translate so the roots coincide in all three axes (the paper's rule)"),
-    ("none", "None", "Do not move the second clip"),
-)
+from ..painanim import settings as _settings
+from ..painanim.settings import PainSettings, is_optional
+
+CURVE_ITEMS, HAND_ITEMS, ALIGN_ITEMS = _settings.CURVE_ITEMS, _settings.HAND_ITEMS, _settings.ALIGN_ITEMS
 OUTPUT_ITEMS = (
     ("NLA", "NLA Stages", "One NLA track per stage, named 'PainAnim: <stage>'"),
     ("FLATTEN", "Single Action", "Bake the whole timeline into one action on one track"),
 )
+SCENE_FRAME_LIMIT = 1048574   # Blender's frame limits (ranges are scene frames of an action)
+_UNITS = {"seconds": "TIME_ABSOLUTE", "length": "LENGTH"}
+_VECTOR_SUBTYPES = {"point": "TRANSLATION", "xyz": "XYZ_LENGTH"}
 
 
 def _animates_this_armature(self, action):
@@ -70,130 +65,9 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
     reaction_action: PointerProperty(
         name="Reaction", type=bpy.types.Action, poll=_animates_this_armature,
         description="Action with the impact and recovery (e.g. the boxing hit, fall and get-up)")
-    use_reaction_range: BoolProperty(
-        name="Reaction Range", default=False,
-        description="Use only the given frames of the reaction action (off: found automatically from the hit)")
-    reaction_start: IntProperty(
-        name="Start", default=1, min=-1048574, max=1048574,
-        description="First frame of the reaction action to use (the hit)")
-    reaction_end: IntProperty(
-        name="End", default=250, min=-1048574, max=1048574,
-        description="Last frame of the reaction action to use")
-    use_loop_range: BoolProperty(
-        name="Loop Range", default=False,
-        description="Loop the given frames of the reaction (off: the longest stretch where the root barely moves)")
-    loop_start: IntProperty(name="Loop Start", default=1, min=-1048574, max=1048574,
-                            description="First frame of the reaction action's stationary stretch to loop")
-    loop_end: IntProperty(name="Loop End", default=100, min=-1048574, max=1048574,
-                          description="Last frame of the reaction action's stationary stretch to loop")
-    use_walk_range: BoolProperty(
-        name="Walk Range", default=False,
-        description="Use only the given frames of the walk action (off: its longest steady walking stretch)")
-    walk_start: IntProperty(name="Walk Start", default=1, min=-1048574, max=1048574,
-                            description="First frame of the walk action to use")
-    walk_end: IntProperty(name="Walk End", default=250, min=-1048574, max=1048574,
-                          description="Last frame of the walk action to use")
     frame_start: IntProperty(
-        name="Start Frame", default=1, min=-1048574, max=1048574,
+        name="Start Frame", default=1, min=-SCENE_FRAME_LIMIT, max=SCENE_FRAME_LIMIT,
         description="Scene frame where the baked timeline starts")
-
-    # -- impact ------------------------------------------------------------------------
-    impact_bone: StringProperty(
-        name="Impact Bone", default="",
-        description="Bone that was hit (empty: the head, found by its name)")
-    use_impact_point: BoolProperty(
-        name="Custom Point", default=False,
-        description="Use the point below (off: the rear surface of the head, as in the paper)")
-    impact_point: FloatVectorProperty(
-        name="Impact Point", size=3, subtype="TRANSLATION", unit="LENGTH", default=(0.0, 0.0, 0.0),
-        soft_min=-1.0, soft_max=1.0,
-        description="Point of impact in the impact bone's rest frame (armature axes, relative to the bone's head); "
-                    "set it from the 3D cursor with Set Impact from Cursor")
-    use_head_radius: BoolProperty(name="Custom Head Radius", default=False,
-                                  description="Use the head radius below (off: from the head bone's length)")
-    head_radius: FloatProperty(
-        name="Head Radius", default=0.1, min=0.01, max=1.0, unit="LENGTH",
-        description="Radius of the head, where the rear-surface impact point lies (metres)")
-    hand: EnumProperty(name="Hand", items=HAND_ITEMS, default="right",
-                       description="Which hand reaches for the impact point")
-
-    # -- pain and timing ------------------------------------------------------------------
-    pain_strength: FloatProperty(
-        name="Pain", default=1.0, min=0.01, soft_max=5.0, max=100.0,
-        description="Pain right after the impact, P0 (the thresholds below are on the same scale)")
-    pain_decay: FloatProperty(
-        name="Decay", default=8.0, min=0.05, soft_max=30.0, max=600.0, unit="TIME_ABSOLUTE",
-        description="Time constant tau of the pain's decay P(t) = P0 exp(-t / tau), in seconds")
-    theta_lower: FloatProperty(
-        name="Lower Body Threshold", default=0.4, min=0.001, max=100.0, soft_max=1.0,
-        description="When the pain falls below this, the legs start walking while the upper body still hurts")
-    theta_upper: FloatProperty(
-        name="Upper Body Threshold", default=0.2, min=0.001, max=100.0, soft_max=1.0,
-        description="When the pain falls below this, the upper body walks again and the hand lets go")
-    use_stationary_time: BoolProperty(
-        name="Fixed Loop Time", default=False,
-        description="Hold the hurt loop for a fixed time instead of until the pain reaches the lower threshold")
-    stationary_seconds: FloatProperty(
-        name="Loop Time", default=4.0, min=0.1, max=3600.0, soft_max=60.0, unit="TIME_ABSOLUTE",
-        description="How long the character stays in the hurt loop, in seconds")
-    min_loop_seconds: FloatProperty(
-        name="Shortest Loop", default=1.0, min=0.0, max=600.0, soft_max=10.0, unit="TIME_ABSOLUTE",
-        description="Shortest hurt loop when its length comes from the pain, in seconds")
-    min_lower_return_seconds: FloatProperty(
-        name="Shortest Limp", default=1.0, min=0.0, max=600.0, soft_max=10.0, unit="TIME_ABSOLUTE",
-        description="Shortest time the legs walk while the upper body still hurts, in seconds")
-    final_walk_seconds: FloatProperty(
-        name="Final Walk", default=2.0, min=0.0, max=600.0, soft_max=10.0, unit="TIME_ABSOLUTE",
-        description="Plain walk at the end, after the hand has let go, in seconds")
-    approach_seconds: FloatProperty(
-        name="Approach", default=1.5, min=0.0, max=600.0, soft_max=10.0, unit="TIME_ABSOLUTE",
-        description="Walking before the hit, in seconds")
-    walk_restart_seconds: FloatProperty(
-        name="Walk Restart", default=1.5, min=0.0, max=60.0, soft_max=5.0, unit="TIME_ABSOLUTE",
-        description="How slowly the walk starts again: time for its speed to ramp up to full, in seconds")
-
-    # -- blending -------------------------------------------------------------------------
-    blend_curve: EnumProperty(name="Curve", items=CURVE_ITEMS, default="ease_in_out",
-                              description="Interpolation curve of the clip blends")
-    blend_seconds: FloatProperty(
-        name="Blend", default=0.3, min=0.0, max=10.0, soft_max=2.0, unit="TIME_ABSOLUTE",
-        description="Length of the blend from the walk into the reaction, in seconds")
-    return_seconds: FloatProperty(
-        name="Return Blend", default=1.0, min=0.0, max=10.0, soft_max=3.0, unit="TIME_ABSOLUTE",
-        description="Length of each partial blend back into the walk (legs, then upper body), in seconds")
-    align: EnumProperty(name="Alignment", items=ALIGN_ITEMS, default="ground",
-                        description="How the clips are aligned before blending")
-
-    # -- hand -----------------------------------------------------------------------------
-    hand_delay_seconds: FloatProperty(
-        name="Reach Delay", default=0.15, min=0.0, max=10.0, unit="TIME_ABSOLUTE",
-        description="Time from the hit to the start of the reach, in seconds")
-    hand_seconds: FloatProperty(
-        name="Reach Time", default=0.5, min=0.0, max=10.0, soft_max=2.0, unit="TIME_ABSOLUTE",
-        description="Duration of the reach and of the release (t_hand), in seconds")
-    hand_curve: EnumProperty(name="Reach Curve", items=CURVE_ITEMS, default="ease_in_out",
-                             description="Interpolation curve of the reach and release")
-    use_arc: BoolProperty(name="Custom Arc", default=False,
-                          description="Use the arc below (off: a fraction of the character's height)")
-    arc: FloatVectorProperty(
-        name="Arc", size=3, subtype="XYZ_LENGTH", unit="LENGTH", default=(0.12, 0.12, 0.08), min=0.0, soft_max=0.5,
-        description="How far the hand swings away from the body on its way: forward, outward, up (lambda, metres)")
-
-    # -- hurt loop --------------------------------------------------------------------------
-    use_loop_delta: BoolProperty(name="Custom Delta", default=False,
-                                 description="Use the posture limit below (off: automatic)")
-    loop_delta: FloatProperty(
-        name="Delta", default=1.0, min=0.0, max=1000.0, soft_max=10.0, unit="LENGTH",
-        description="Keep only postures within this distance of the reference (summed over joints, metres)")
-    use_loop_threshold: BoolProperty(name="Custom Threshold", default=False,
-                                     description="Use the transition threshold below (off: automatic)")
-    loop_threshold: FloatProperty(
-        name="Threshold", default=0.5, min=0.0, max=1000.0, soft_max=10.0, unit="LENGTH",
-        description="Motion-graph transitions between postures closer than this (summed over joints, metres)")
-    loop_blend_seconds: FloatProperty(
-        name="Transition Blend", default=0.2, min=0.0, max=5.0, soft_max=1.0, unit="TIME_ABSOLUTE",
-        description="Blend at each motion-graph transition of the hurt loop, in seconds")
-    seed: IntProperty(name="Seed", default=0, min=0, description="Random seed of the hurt loop")
 
     # -- output -----------------------------------------------------------------------------
     output_mode: EnumProperty(name="Output", items=OUTPUT_ITEMS, default="NLA",
@@ -215,56 +89,134 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
             return {}
 
 
-def to_pain_settings(props, fps: float, *, reaction_frame0: int = None, walk_frame0: int = None):
-    """A ``PainSettings`` from the armature's properties.
+def switch_name(f: dataclasses.Field) -> str:
+    """The BoolProperty that turns an optional field's automatic behaviour off."""
+    return f.metadata.get("switch", (f"use_{f.name}",))[0]
+
+
+def _limits(m: dict) -> dict:
+    return {k: m[k] for k in ("min", "max", "soft_min", "soft_max") if k in m}
+
+
+def _field_properties(f: dataclasses.Field) -> dict:
+    """``{identifier: bpy property}`` for one PainSettings field (its value, and the
+    switch of an optional one); {} for a field the host decides.  Reads only metadata."""
+    m = f.metadata
+    if "decided_by" in m:
+        return {}
+    kind, label, desc = m["kind"], m["label"], m["description"]
+    out = {}
+    if is_optional(f):
+        name, text = m.get("switch", (switch_name(f), f"Custom {label}"))
+        out[name] = BoolProperty(name=text, default=False, description=f"Use the {label.lower()} below "
+                                                                        f"(off: {m['auto']})")
+    value = m["custom"] if is_optional(f) else f.default
+    common = {"name": label, "description": desc}
+    if kind == "frames":
+        for prop, word, name, frame in zip(m["props"], ("First", "Last"), ("Start", "End"), value):
+            out[prop] = IntProperty(name=name, default=frame, min=-SCENE_FRAME_LIMIT, max=SCENE_FRAME_LIMIT,
+                                    description=f"{word} of the {label.lower()}: a frame of the {m['clip']} action")
+    elif kind == "number":
+        unit = {"unit": _UNITS[m["unit"]]} if m.get("unit") in _UNITS else {}
+        out[f.name] = FloatProperty(default=value, **unit, **_limits(m), **common)
+    elif kind == "integer":
+        out[f.name] = IntProperty(default=value, **_limits(m), **common)
+    elif kind == "choice":
+        out[f.name] = EnumProperty(items=m["items"], default=value, **common)
+    elif kind == "vector":
+        out[f.name] = FloatVectorProperty(size=len(value), default=value, unit="LENGTH",
+                                          subtype=_VECTOR_SUBTYPES[m["vector"]], **_limits(m), **common)
+    elif kind == "text":
+        blank = m.get("blank")
+        out[f.name] = StringProperty(name=label, default="" if blank else value,
+                                     description=f"{desc} (empty: {blank})" if blank else desc)
+    return out
+
+
+def property_definitions(settings_cls=PainSettings) -> dict:
+    """``{identifier: bpy property}`` for every field of ``settings_cls`` (PainSettings or a
+    dataclass derived from it), in field order.  Does not register anything."""
+    out = {}
+    for f in dataclasses.fields(settings_cls):
+        out.update(_field_properties(f))
+    return out
+
+
+def make_settings_group(name: str, settings_cls=PainSettings) -> type:
+    """A new (unregistered) PropertyGroup class called ``name`` with the properties of
+    every field of ``settings_cls``, nothing else."""
+    return type(name, (bpy.types.PropertyGroup,), {"__annotations__": property_definitions(settings_cls),
+                                                   "__doc__": f"Settings of {settings_cls.__name__}"})
+
+
+def _frame0(props, which: str) -> int:
+    action = getattr(props, f"{which}_action", None)
+    return int(round(action.frame_range[0])) if action else 0
+
+
+def _core_value(props, f: dataclasses.Field, frame0: dict):
+    """The core's value of field ``f`` from the Blender properties ``props``."""
+    m = f.metadata
+    if is_optional(f) and not getattr(props, switch_name(f)):
+        return None
+    if m["kind"] == "frames":
+        first, last = (getattr(props, name) for name in m["props"])
+        f0 = frame0[m["clip"]]
+        return first - f0, last - f0
+    value = getattr(props, f.name)
+    if m["kind"] == "vector":
+        return tuple(value)
+    if m["kind"] == "text" and "blank" in m and not value:
+        return f.default
+    return value
+
+
+def to_pain_settings(props, fps: float, *, reaction_frame0: int = None, walk_frame0: int = None,
+                     settings_cls=PainSettings):
+    """A validated ``settings_cls`` (PainSettings by default) from the armature's properties.
 
     ``reaction_frame0`` / ``walk_frame0`` are the scene frames of the clips' frame 0
     (default: the first key of each action), so action frames become clip frames.
+    ``fps`` is the scene's frame rate; the other fields the host decides keep their
+    defaults.  Raises ValueError naming a bad setting.  Does not change ``props``.
     """
-    if reaction_frame0 is None:
-        reaction_frame0 = int(round(props.reaction_action.frame_range[0])) if props.reaction_action else 0
-    if walk_frame0 is None:
-        walk_frame0 = int(round(props.walk_action.frame_range[0])) if props.walk_action else 0
-    from ..painanim.settings import PainSettings
-
-    s = PainSettings(
-        impact_bone=props.impact_bone or "head",
-        impact_point=tuple(props.impact_point) if props.use_impact_point else None,
-        hand=props.hand,
-        reaction_range=((props.reaction_start - reaction_frame0, props.reaction_end - reaction_frame0)
-                        if props.use_reaction_range else None),
-        loop_range=((props.loop_start - reaction_frame0, props.loop_end - reaction_frame0)
-                    if props.use_loop_range else None),
-        walk_range=((props.walk_start - walk_frame0, props.walk_end - walk_frame0)
-                    if props.use_walk_range else None),
-        approach_seconds=props.approach_seconds,
-        pain_strength=props.pain_strength,
-        pain_decay=props.pain_decay,
-        theta_lower=props.theta_lower,
-        theta_upper=props.theta_upper,
-        stationary_seconds=props.stationary_seconds if props.use_stationary_time else None,
-        min_loop_seconds=props.min_loop_seconds,
-        min_lower_return_seconds=props.min_lower_return_seconds,
-        final_walk_seconds=props.final_walk_seconds,
-        loop_blend_seconds=props.loop_blend_seconds,
-        head_radius=props.head_radius if props.use_head_radius else None,
-        blend_curve=props.blend_curve,
-        blend_seconds=props.blend_seconds,
-        align=props.align,
-        return_seconds=props.return_seconds,
-        walk_restart_seconds=props.walk_restart_seconds,
-        hand_delay_seconds=props.hand_delay_seconds,
-        hand_seconds=props.hand_seconds,
-        hand_curve=props.hand_curve,
-        arc=tuple(props.arc) if props.use_arc else None,
-        loop_delta=props.loop_delta if props.use_loop_delta else None,
-        loop_threshold=props.loop_threshold if props.use_loop_threshold else None,
-        seed=props.seed,
-        fps=fps,
-    )
-    return s.validate()
+    frame0 = {"reaction": _frame0(props, "reaction") if reaction_frame0 is None else reaction_frame0,
+              "walk": _frame0(props, "walk") if walk_frame0 is None else walk_frame0}
+    host = {"fps": fps}
+    values = {}
+    for f in dataclasses.fields(settings_cls):
+        if "decided_by" in f.metadata:
+            if f.name in host:
+                values[f.name] = host[f.name]
+        else:
+            values[f.name] = _core_value(props, f, frame0)
+    return settings_cls(**values).validate()
 
 
+def from_pain_settings(props, settings, *, reaction_frame0: int = 0, walk_frame0: int = 0) -> None:
+    """Set the armature's properties ``props`` from ``settings`` (the inverse of
+    :func:`to_pain_settings`; a None field turns its switch off and keeps the value
+    shown).  Fields the host decides are left out.  Does not mutate ``settings``."""
+    frame0 = {"reaction": reaction_frame0, "walk": walk_frame0}
+    for f in dataclasses.fields(settings):
+        m = f.metadata
+        if "decided_by" in m:
+            continue
+        value = getattr(settings, f.name)
+        if is_optional(f):
+            setattr(props, switch_name(f), value is not None)
+            if value is None:
+                continue
+        if m["kind"] == "frames":
+            for name, frame in zip(m["props"], value):
+                setattr(props, name, int(frame) + frame0[m["clip"]])
+        elif m["kind"] == "text" and "blank" in m and value == f.default:
+            setattr(props, f.name, "")
+        else:
+            setattr(props, f.name, value)
+
+
+PAINANIM_PG_settings.__annotations__.update(property_definitions(PainSettings))
 classes = (PAINANIM_PG_stage, PAINANIM_PG_settings)
 
 

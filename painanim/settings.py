@@ -1,10 +1,26 @@
-"""PainSettings: every knob of the pain timeline, with its unit and default.
+"""PainSettings: every knob of the pain timeline, declared once.
 
-Kept apart from the pipeline so the Blender side (properties, the batch command's
-JSON) can list and validate the fields without running anything.  Times are in
-seconds and lengths in the motion's own unit unless a field says otherwise; frame
-numbers index the reaction clip from 0.  Defaults give a believable result on the
-sample clips (the CMU walk and the boxing hit/fall/get-up clip).
+Each field carries its description in ``dataclasses.field(metadata=...)``: the words an
+artist reads (label, tooltip with its unit), its kind and unit, its limits, its choices,
+the sidebar section it is drawn in and, for a field that may be None, what None does
+("automatic").  The Blender side (``operators/props.py``, ``panels/sidebar.py``) and the
+batch command's JSON are built from that metadata, so a new field is one declaration
+here.  Times are in seconds and lengths in the motion's own unit (metres in Blender and
+in the batch command's settings); frame numbers index a clip from 0.  Defaults give a
+believable result on the sample clips (the CMU walk and the boxing hit/fall/get-up clip).
+Kept apart from the pipeline so it can be listed and validated without running anything.
+
+Metadata keys (see :func:`setting`): ``kind`` ("number", "integer", "choice", "text",
+"vector", "frames"), ``label``, ``description``, ``section``, and as they apply ``unit``
+("seconds", "length", "factor", "frames"), ``min``/``max`` (inclusive, what
+:meth:`PainSettings.validate` enforces), ``soft_min``/``soft_max`` (the usual span, for
+sliders), ``items`` ((value, label, description) triples), ``auto`` (what None means; its
+presence makes the field optional), ``custom`` (the value a UI offers when one switches
+the automatic behaviour off), ``switch`` ((property name, label) of that switch in
+Blender), ``blank`` (for text: what an empty entry means), ``search`` (for text: the
+armature collection the entry is picked from), ``props`` and ``clip`` (for frame ranges:
+the Blender properties of the first and last frame, and which clip they index),
+``vector`` ("point" or "xyz"), ``decided_by`` (set by the host, not by the user).
 """
 
 from __future__ import annotations
@@ -12,109 +28,203 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-CURVE_KINDS = ("linear", "sine", "parabolic", "ease_in_out")
-HANDS = ("right", "left", "auto")
-ALIGN_MODES = ("ground", "xyz", "none")
+CURVE_ITEMS = (
+    ("ease_in_out", "Ease In Ease Out", "Slow out of the first clip and slow into the second"),
+    ("linear", "Linear", "Constant blend speed"),
+    ("sine", "Sine", "Fast start, slow end"),
+    ("parabolic", "Parabolic", "Slow start, fast end"),
+)
+HAND_ITEMS = (
+    ("right", "Right", "The right hand reaches for the impact point"),
+    ("left", "Left", "The left hand reaches for the impact point"),
+    ("auto", "Automatic", "The hand nearer to the impact point reaches"),
+)
+ALIGN_ITEMS = (
+    ("ground", "Ground + Heading", "Align on the ground plane and turn to the same heading"),
+    ("xyz", "Full Translation", "Translate so the roots coincide in all three axes"),
+    ("none", "None", "Do not move the second clip"),
+)
+SKELETON_ITEMS = (
+    ("reaction", "Reaction", "The result uses the reaction clip's skeleton; the walk is retargeted onto it"),
+    ("walk", "Walk", "The result uses the walk clip's skeleton; the reaction is retargeted onto it"),
+)
+CURVE_KINDS = tuple(v for v, _, _ in CURVE_ITEMS)
+HANDS = tuple(v for v, _, _ in HAND_ITEMS)
+ALIGN_MODES = tuple(v for v, _, _ in ALIGN_ITEMS)
+
+# Sections of the settings, in the order a UI shows them: (key, title).
+SECTIONS = (("clips", "Clips"), ("impact", "Impact"), ("timing", "Pain and Timing"), ("blending", "Blending"),
+            ("hand", "Hand"), ("loop", "Hurt Loop"), ("output", "Output"))
+
+MAX_SECONDS = 600.0          # the longest any one time setting may be (10 minutes)
+MAX_LENGTH = 1.0e4           # largest point coordinate, radius or arc (motion units)
+MAX_POSTURE_DISTANCE = 1.0e6  # largest posture distance (motion units summed over joints)
+MAX_FRAME = 1048574          # largest clip frame a range may name (Blender's last frame)
+MAX_SEED = 2 ** 31 - 1
+KINDS = ("number", "integer", "choice", "text", "vector", "frames")
+
+
+def setting(default, kind: str, *, label: str, description: str, section: str, **meta):
+    """A ``dataclasses.field`` with ``default`` and the metadata described in the module
+    docstring (``kind``, ``label``, ``description``, ``section`` and any of the optional
+    keys).  Raises ValueError for an unknown kind or section."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown setting kind {kind!r}; expected one of {', '.join(KINDS)}")
+    if section not in dict(SECTIONS):
+        raise ValueError(f"unknown settings section {section!r}; expected one of {', '.join(dict(SECTIONS))}")
+    meta.update(kind=kind, label=label, description=description, section=section)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _seconds(default, label, description, section, *, lo=0.0, hi=MAX_SECONDS, **meta):
+    return setting(default, "number", label=label, description=description + ", in seconds", section=section,
+                   unit="seconds", min=lo, max=hi, **meta)
+
+
+def _factor(default, label, description, *, lo, hi, **meta):
+    return setting(default, "number", label=label, description=description, section="timing", unit="factor",
+                   min=lo, max=hi, **meta)
+
+
+_LENGTH = " (a length: metres in Blender)"
 
 
 @dataclass
 class PainSettings:
-    """Parameters of ``painanim.pipeline.make_it_hurt`` (paper §5-§9)."""
+    """Parameters of ``painanim.pipeline.make_it_hurt`` (docs/design.md §9)."""
 
     # -- what was hit -------------------------------------------------------------
-    impact_bone: str = "head"
-    """Struck bone: a joint name or a role ("head", "chest", "forearm_l", ...)."""
-    impact_point: tuple | None = None
-    """Contact point in the struck bone's local frame (motion units); None: the rear
-    surface of the head at radius ``head_radius`` (the paper's choice)."""
-    head_radius: float | None = None
-    """Radius of the head (motion units); None: from the head's End Site or 6 % of the
-    figure's height."""
-    hand: str = "right"
-    """Reaching hand: "right" (the paper), "left" or "auto" (the nearer one)."""
+    impact_bone: str = setting(
+        "head", "text", label="Impact Bone", section="impact", search="bones",
+        blank="the head, found by its name",
+        description="Bone that was hit: a bone name or a body part (head, chest, forearm_l, ...)")
+    impact_point: tuple | None = setting(
+        None, "vector", label="Impact Point", section="impact", unit="length", vector="point",
+        min=-MAX_LENGTH, max=MAX_LENGTH, soft_min=-1.0, soft_max=1.0, custom=(0.0, 0.0, 0.0),
+        switch=("use_impact_point", "Custom Point"), auto="the back of the head, at the head radius",
+        description="Point of impact in the impact bone's rest frame (the armature's axes, from the bone's "
+                    "head)" + _LENGTH + "; set it from the 3D cursor with Set Impact from Cursor")
+    head_radius: float | None = setting(
+        None, "number", label="Head Radius", section="impact", unit="length",
+        min=1.0e-4, max=MAX_LENGTH, soft_min=0.01, soft_max=1.0, custom=0.1,
+        switch=("use_head_radius", "Custom Head Radius"),
+        auto="from the head bone's End Site or the figure's height",
+        description="Radius of the head: the automatic impact point lies on its back" + _LENGTH)
+    hand: str = setting(
+        "right", "choice", label="Hand", section="impact", items=HAND_ITEMS,
+        description="Which hand reaches for the impact point")
 
     # -- which parts of the clips -------------------------------------------------------
-    reaction_range: tuple | None = None
-    """(first, last) frame of the reaction clip to use, at the clip's own frame rate;
-    None: from the hit (found automatically: the strongest jolt of the head before the
-    stationary stretch) to the end of the clip."""
-    loop_range: tuple | None = None
-    """(first, last) reaction-clip frames of the stationary stretch to loop; None: the
-    longest stretch where the root barely moves (standing, sitting or lying)."""
-    walk_range: tuple | None = None
-    """(first, last) frame of the walk clip to use; None: its longest walking stretch."""
-    approach_seconds: float = 1.5
-    """Walking before the hit (s)."""
+    reaction_range: tuple | None = setting(
+        None, "frames", label="Reaction Frames", section="clips", unit="frames", min=0, max=MAX_FRAME,
+        clip="reaction", props=("reaction_start", "reaction_end"), custom=(1, 250),
+        switch=("use_reaction_range", "Reaction Range"),
+        auto="from the hit (found by the strongest jolt of the head before the character comes to rest) "
+             "to the end of the clip",
+        description="First and last frame of the reaction clip to use")
+    loop_range: tuple | None = setting(
+        None, "frames", label="Loop Frames", section="loop", unit="frames", min=0, max=MAX_FRAME,
+        clip="reaction", props=("loop_start", "loop_end"), custom=(1, 100),
+        switch=("use_loop_range", "Loop Range"),
+        auto="the longest stretch where the character barely moves (standing, sitting or lying)",
+        description="First and last frame of the reaction clip's still stretch that the hurt loop plays over")
+    walk_range: tuple | None = setting(
+        None, "frames", label="Walk Frames", section="clips", unit="frames", min=0, max=MAX_FRAME,
+        clip="walk", props=("walk_start", "walk_end"), custom=(1, 250),
+        switch=("use_walk_range", "Walk Range"), auto="its longest steady walking stretch",
+        description="First and last frame of the walk clip to use")
+    approach_seconds: float = _seconds(1.5, "Approach", "Walking before the hit", "timing", soft_max=10.0)
 
-    # -- pain and its decay (§9) --------------------------------------------------------
-    pain_strength: float = 1.0
-    """P0, pain right after the impact (dimensionless)."""
-    pain_decay: float = 8.0
-    """tau of P(t) = P0 exp(-t / tau), seconds."""
-    theta_lower: float = 0.4
-    """Below this pain the lower body starts walking (dimensionless)."""
-    theta_upper: float = 0.2
-    """Below this pain the upper body returns to the walk and the hand lets go."""
-    stationary_seconds: float | None = None
-    """Length of the hurt loop (s); None: from the end of the impact stage until the
-    pain P(t) (t from the hit) falls to ``theta_lower``, at least ``min_loop_seconds``."""
-    min_loop_seconds: float = 1.0
-    """Shortest hurt loop when its length comes from the pain (s): a reaction that takes
-    longer than the pain to come to rest still rests this long."""
-    min_lower_return_seconds: float = 1.0
-    """Shortest time the lower body walks while the upper body still hurts (s); else
-    the lower return lasts until the pain falls to ``theta_upper``."""
+    # -- pain and its decay (docs/design.md §6) -----------------------------------------
+    pain_strength: float = _factor(
+        1.0, "Pain", "How much it hurts right after the hit (the thresholds below are on the same scale)",
+        lo=0.01, hi=100.0, soft_max=5.0)
+    pain_decay: float = _seconds(
+        8.0, "Decay", "How fast the pain fades: the time it takes to fall to about a third (1/e)", "timing",
+        lo=0.05, soft_max=30.0)
+    theta_lower: float = _factor(
+        0.4, "Lower Body Threshold", "When the pain falls below this, the legs start walking while the upper "
+        "body still hurts", lo=0.001, hi=100.0, soft_max=1.0)
+    theta_upper: float = _factor(
+        0.2, "Upper Body Threshold", "When the pain falls below this (lower than the lower body threshold), "
+        "the upper body walks again and the hand lets go", lo=0.001, hi=100.0, soft_max=1.0)
+    stationary_seconds: float | None = _seconds(
+        None, "Loop Time", "How long the character stays in the hurt loop", "timing", lo=0.01, soft_max=60.0,
+        custom=4.0, switch=("use_stationary_time", "Fixed Loop Time"),
+        auto="until the pain, counted from the hit, falls to the lower body threshold, at least Shortest Loop")
+    min_loop_seconds: float = _seconds(
+        1.0, "Shortest Loop", "Shortest hurt loop when its length comes from the pain: a reaction that takes "
+        "longer than the pain to come to rest still rests this long", "timing", soft_max=10.0)
+    min_lower_return_seconds: float = _seconds(
+        1.0, "Shortest Limp", "Shortest time the legs walk while the upper body still hurts (otherwise until "
+        "the pain falls to the upper body threshold)", "timing", soft_max=10.0)
 
-    # -- blending (§6) -------------------------------------------------------------------
-    blend_curve: str = "ease_in_out"
-    """Interpolation curve for clip blends: linear, sine, parabolic, ease_in_out."""
-    blend_seconds: float = 0.3
-    """Length of the blend from the walk into the reaction, t_b (s)."""
-    align: str = "ground"
-    """Root alignment for blends: "ground" (plane + heading), "xyz" (the paper), "none"."""
-    return_seconds: float = 1.0
-    """Length of each partial blend back into the walk (lower body, then upper) (s)."""
-    walk_restart_seconds: float = 1.5
-    """How slowly the walk restarts: time for the walk's playback speed to ramp from 0
-    to full (s)."""
-    final_walk_seconds: float = 2.0
-    """Plain walk at the end of the result, after the upper body is back and the hand
-    has let go (s)."""
+    # -- blending (docs/design.md §2, §3) --------------------------------------------------
+    blend_curve: str = setting(
+        "ease_in_out", "choice", label="Curve", section="blending", items=CURVE_ITEMS,
+        description="Interpolation curve of the clip blends")
+    blend_seconds: float = _seconds(
+        0.3, "Blend", "Length of the blend from the walk into the reaction", "blending", hi=10.0, soft_max=2.0)
+    align: str = setting(
+        "ground", "choice", label="Alignment", section="blending", items=ALIGN_ITEMS,
+        description="How the clips are aligned before blending")
+    return_seconds: float = _seconds(
+        1.0, "Return Blend", "Length of each partial blend back into the walk (legs, then upper body)",
+        "blending", hi=10.0, soft_max=3.0)
+    walk_restart_seconds: float = _seconds(
+        1.5, "Walk Restart", "How slowly the walk starts again: the time for its speed to ramp up to full",
+        "timing", hi=60.0, soft_max=5.0)
+    final_walk_seconds: float = _seconds(
+        2.0, "Final Walk", "Plain walk at the end, after the upper body is back and the hand has let go",
+        "timing", soft_max=10.0)
 
-    # -- the hand (§7) -------------------------------------------------------------------
-    hand_delay_seconds: float = 0.15
-    """From the start of the impact stage to the start of the reach (s)."""
-    hand_seconds: float = 0.5
-    """t_hand, duration of the reach and of the release (s); the pipeline makes either
-    longer where the arm would otherwise move much faster than the body around it."""
-    hand_curve: str = "ease_in_out"
-    """Curve of the reach and release."""
-    arc: tuple | None = None
-    """lambda (forward, outward, up) of the reach's arc, motion units; None: 8 %, 8 %
-    and 5 % of the figure's height."""
+    # -- the hand (docs/design.md §4) --------------------------------------------------------
+    hand_delay_seconds: float = _seconds(
+        0.15, "Reach Delay", "Time from the hit to the start of the reach", "hand", hi=10.0)
+    hand_seconds: float = _seconds(
+        0.5, "Reach Time", "Duration of the reach and of the release (either is made longer where the arm "
+        "would otherwise move much faster than the body around it)", "hand", hi=10.0, soft_max=2.0)
+    hand_curve: str = setting(
+        "ease_in_out", "choice", label="Reach Curve", section="hand", items=CURVE_ITEMS,
+        description="Interpolation curve of the reach and release")
+    arc: tuple | None = setting(
+        None, "vector", label="Arc", section="hand", unit="length", vector="xyz", min=0.0, max=MAX_LENGTH,
+        soft_max=0.5, custom=(0.12, 0.12, 0.08), switch=("use_arc", "Custom Arc"),
+        auto="a fraction of the character's height",
+        description="How far the hand swings away from the body on its way: forward, outward, up" + _LENGTH)
 
-    # -- the hurt loop (§8) --------------------------------------------------------------
-    loop_delta: float | None = None
-    """delta: keep postures within this posture distance of the reference (motion
-    units summed over joints); None: automatic."""
-    loop_threshold: float | None = None
-    """d_threshold for motion-graph transitions (posture distance); None: automatic."""
-    loop_blend_frames: int = 6
-    """Frames blended at each motion-graph transition (at least ``loop_blend_seconds``
-    worth of frames)."""
-    loop_blend_seconds: float = 0.2
-    """Shortest blend at a motion-graph transition (s), whatever the frame rate (6
-    frames are 0.2 s at 30 fps but 0.06 s at 100 fps, where they pop); 0: exactly
-    ``loop_blend_frames``."""
-    seed: int = 0
-    """Random seed of the motion-graph walk (same seed, same frames)."""
+    # -- the hurt loop (docs/design.md §5) ---------------------------------------------------
+    loop_delta: float | None = setting(
+        None, "number", label="Posture Limit", section="loop", unit="length", min=0.0, max=MAX_POSTURE_DISTANCE,
+        soft_max=10.0, custom=1.0, switch=("use_loop_delta", "Custom Posture Limit"),
+        auto="from the stretch's own postures",
+        description="The hurt loop keeps only postures within this distance of its first posture (summed over "
+                    "the joints)" + _LENGTH)
+    loop_threshold: float | None = setting(
+        None, "number", label="Jump Threshold", section="loop", unit="length", min=0.0, max=MAX_POSTURE_DISTANCE,
+        soft_max=10.0, custom=0.5, switch=("use_loop_threshold", "Custom Jump Threshold"),
+        auto="from the stretch's own postures",
+        description="The hurt loop may jump between postures closer than this (summed over the joints)" + _LENGTH)
+    loop_blend_frames: int = setting(
+        6, "integer", label="Transition Frames", section="loop", unit="frames", min=1, max=300, soft_max=30,
+        description="Fewest frames blended at each jump of the hurt loop (at least Transition Blend's worth)")
+    loop_blend_seconds: float = _seconds(
+        0.2, "Transition Blend", "Shortest blend at each jump of the hurt loop, whatever the frame rate (6 "
+        "frames are 0.2 s at 30 fps but pop at 100 fps); 0: exactly Transition Frames", "loop", hi=5.0,
+        soft_max=1.0)
+    seed: int = setting(
+        0, "integer", label="Seed", section="loop", min=0, max=MAX_SEED,
+        description="Random seed of the hurt loop (the same seed gives the same loop)")
 
     # -- output -----------------------------------------------------------------------
-    fps: float | None = 30.0
-    """Frame rate of the result (both clips are resampled to it); None: the reaction's."""
-    skeleton: str = "reaction"
-    """Which clip's skeleton the result uses when they differ ("reaction" or "walk");
-    the other clip is retargeted onto it."""
+    fps: float | None = setting(
+        30.0, "number", label="Frame Rate", section="output", min=1.0, max=1000.0, decided_by="the scene's",
+        auto="the reaction clip's",
+        description="Frame rate of the result in frames per second (both clips are resampled to it)")
+    skeleton: str = setting(
+        "reaction", "choice", label="Skeleton", section="output", items=SKELETON_ITEMS,
+        decided_by="the armature's",
+        description="Which clip's skeleton the result uses when they differ; the other clip is retargeted")
 
     def validate(self) -> PainSettings:
         """Raise ValueError naming the first bad field; returns self."""
@@ -184,3 +294,14 @@ class PainSettings:
     def to_dict(self) -> dict:
         return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
                 for f in dataclasses.fields(self)}
+
+
+def is_optional(f: dataclasses.Field) -> bool:
+    """Whether the field may be None (its metadata says what None does, ``auto``)."""
+    return "auto" in f.metadata
+
+
+def section_fields(section: str, settings_cls=PainSettings) -> tuple:
+    """The fields of ``settings_cls`` (PainSettings or a dataclass derived from it) drawn
+    in ``section``, in declaration order."""
+    return tuple(f for f in dataclasses.fields(settings_cls) if f.metadata.get("section") == section)

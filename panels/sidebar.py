@@ -2,12 +2,16 @@
 operators, the last bake's stages and quality figures, and the per-stage tracks.
 
 UI only: it draws ``Object.painanim`` and calls operators; the work happens in
-``operators/``.
+``operators/``.  Each sub-panel draws one section of the PainSettings fields from their
+metadata (:func:`draw_section`), so a new field shows up in its section by itself; the
+clips, buttons and results around them are drawn here.
 """
 
 import bpy
 
 from ..operators.nla import TRACK_PREFIX
+from ..operators.props import switch_name
+from ..painanim.settings import PainSettings, is_optional, section_fields
 
 
 def _settings(context):
@@ -69,62 +73,74 @@ def _optional(layout, p, flag, *names, heading):
         sub.prop(p, name, text="")
 
 
+def _draw_field(layout, ob, p, f) -> None:
+    """One PainSettings field, drawn as its metadata says (see ``painanim.settings``)."""
+    m = f.metadata
+    if "decided_by" in m:
+        layout.label(text=f"{m['label']}: {m['decided_by']}")
+    elif m["kind"] == "frames":
+        _optional(layout, p, switch_name(f), *m["props"], heading=m["label"])
+    elif m["kind"] == "vector" and is_optional(f):
+        layout.prop(p, switch_name(f))
+        col = layout.column()
+        col.active = getattr(p, switch_name(f))
+        col.prop(p, f.name)
+    elif is_optional(f):
+        _optional(layout, p, switch_name(f), f.name, heading=m["label"])
+    elif m.get("search") == "bones":
+        layout.prop_search(p, f.name, ob.data, "bones")
+    else:
+        layout.prop(p, f.name)
+
+
+def draw_section(layout, ob, p, section: str, settings_cls=PainSettings, after=None) -> None:
+    """Draw every field of ``settings_cls`` in ``section`` onto ``layout``; ``after`` maps a
+    field name to a callable ``(layout)`` drawn right after that field (e.g. a button)."""
+    for f in section_fields(section, settings_cls):
+        _draw_field(layout, ob, p, f)
+        if after and f.name in after:
+            after[f.name](layout)
+
+
 class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
     bl_label = "Clips"
     bl_idname = "PAINANIM_PT_clips"
     bl_options = set()
+    section = "clips"
 
     def draw_settings(self, layout, ob, p):
         layout.prop(p, "walk_action")
         layout.prop(p, "reaction_action")
-        _optional(layout, p, "use_walk_range", "walk_start", "walk_end", heading="Walk Frames")
-        _optional(layout, p, "use_reaction_range", "reaction_start", "reaction_end", heading="Reaction Frames")
+        draw_section(layout, ob, p, "clips")
         layout.prop(p, "frame_start")
 
 
 class PAINANIM_PT_impact(_SubPanel, bpy.types.Panel):
     bl_label = "Impact"
     bl_idname = "PAINANIM_PT_impact"
+    section = "impact"
 
     def draw_settings(self, layout, ob, p):
-        layout.prop_search(p, "impact_bone", ob.data, "bones")
-        layout.prop(p, "use_impact_point")
-        col = layout.column()
-        col.active = p.use_impact_point
-        col.prop(p, "impact_point")
-        layout.operator("painanim.set_impact_from_cursor", icon="PIVOT_CURSOR")
-        _optional(layout, p, "use_head_radius", "head_radius", heading="Head Radius")
-        layout.prop(p, "hand")
+        draw_section(layout, ob, p, "impact", after={"impact_point": lambda lay: lay.operator(
+            "painanim.set_impact_from_cursor", icon="PIVOT_CURSOR")})
 
 
 class PAINANIM_PT_timing(_SubPanel, bpy.types.Panel):
     bl_label = "Pain and Timing"
     bl_idname = "PAINANIM_PT_timing"
+    section = "timing"
 
     def draw_settings(self, layout, ob, p):
-        col = layout.column(align=True)
-        col.prop(p, "pain_strength")
-        col.prop(p, "pain_decay")
-        col = layout.column(align=True)
-        col.prop(p, "theta_lower")
-        col.prop(p, "theta_upper")
-        _optional(layout, p, "use_stationary_time", "stationary_seconds", heading="Fixed Loop Time")
-        layout.prop(p, "min_loop_seconds")
-        layout.prop(p, "min_lower_return_seconds")
-        layout.prop(p, "approach_seconds")
-        layout.prop(p, "walk_restart_seconds")
-        layout.prop(p, "final_walk_seconds")
+        draw_section(layout, ob, p, "timing")
 
 
 class PAINANIM_PT_blending(_SubPanel, bpy.types.Panel):
     bl_label = "Blending"
     bl_idname = "PAINANIM_PT_blending"
+    section = "blending"
 
     def draw_settings(self, layout, ob, p):
-        layout.prop(p, "blend_curve")
-        layout.prop(p, "blend_seconds")
-        layout.prop(p, "return_seconds")
-        layout.prop(p, "align")
+        draw_section(layout, ob, p, "blending")
         col = layout.column(align=True)
         col.operator("painanim.blend_clips", icon="IPO_EASE_IN_OUT")
         col.operator("painanim.partial_blend", icon="GROUP_BONE")
@@ -133,27 +149,19 @@ class PAINANIM_PT_blending(_SubPanel, bpy.types.Panel):
 class PAINANIM_PT_hand(_SubPanel, bpy.types.Panel):
     bl_label = "Hand"
     bl_idname = "PAINANIM_PT_hand"
+    section = "hand"
 
     def draw_settings(self, layout, ob, p):
-        layout.prop(p, "hand_delay_seconds")
-        layout.prop(p, "hand_seconds")
-        layout.prop(p, "hand_curve")
-        layout.prop(p, "use_arc")
-        col = layout.column()
-        col.active = p.use_arc
-        col.prop(p, "arc")
+        draw_section(layout, ob, p, "hand")
 
 
 class PAINANIM_PT_loop(_SubPanel, bpy.types.Panel):
     bl_label = "Hurt Loop"
     bl_idname = "PAINANIM_PT_loop"
+    section = "loop"
 
     def draw_settings(self, layout, ob, p):
-        _optional(layout, p, "use_loop_range", "loop_start", "loop_end", heading="Frames")
-        _optional(layout, p, "use_loop_delta", "loop_delta", heading="Delta")
-        _optional(layout, p, "use_loop_threshold", "loop_threshold", heading="Threshold")
-        layout.prop(p, "loop_blend_seconds")
-        layout.prop(p, "seed")
+        draw_section(layout, ob, p, "loop")
         layout.operator("painanim.build_hurt_loop", icon="FILE_REFRESH")
 
 
@@ -161,10 +169,12 @@ class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
     bl_label = "Bake"
     bl_idname = "PAINANIM_PT_bake"
     bl_options = set()
+    section = "output"
 
     def draw_settings(self, layout, ob, p):
         layout.prop(p, "output_mode")
         layout.prop(p, "fit_scene_range")
+        draw_section(layout, ob, p, "output")
         layout.operator("painanim.bake_pain", text="Bake Pain", icon="RENDER_ANIMATION")
         if len(p.stages):
             box = layout.box()

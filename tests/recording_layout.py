@@ -1,0 +1,44 @@
+"""A stand-in for a panel's ``layout`` (panels cannot draw headless, see the Blender
+notes): it records what is drawn and checks that every drawn property and operator
+exists, so a panel can be drawn in a test against the real registered properties."""
+
+
+class RecordingLayout:
+    """Records ``(kind, data, name)`` for each ``prop``/``prop_search``, ``("label", text)``
+    and ``("operator", idname)``; every child layout shares the parent's log."""
+
+    def __init__(self, bpy, log=None):
+        self._bpy = bpy
+        self.log = [] if log is None else log
+
+    def _child(self, *a, **k):
+        return RecordingLayout(self._bpy, self.log)
+
+    row = column = box = split = column_flow = grid_flow = _child
+
+    def label(self, text="", **kw):
+        self.log.append(("label", None, text))
+
+    def prop(self, data, name, **kw):
+        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
+        self.log.append(("prop", data, name))
+
+    def prop_search(self, data, name, search_data, search_prop, **kw):
+        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
+        assert hasattr(search_data, search_prop)
+        self.log.append(("prop_search", data, name))
+
+    def operator(self, idname, **kw):
+        mod, op = idname.split(".")
+        getattr(getattr(self._bpy.ops, mod), op).get_rna_type()   # raises if missing
+        self.log.append(("operator", None, idname))
+
+    def separator(self, **kw):
+        pass
+
+    def props(self):
+        """Names of the properties drawn so far."""
+        return [name for kind, _, name in self.log if kind in ("prop", "prop_search")]
+
+    def labels(self):
+        return [text for kind, _, text in self.log if kind == "label"]

@@ -1,0 +1,175 @@
+"""The sidebar and the armature's properties come from the PainSettings fields' metadata:
+every field is drawn in its section with the core's default, limits and words, and a
+field added to a PainSettings subclass shows up with no other edit."""
+
+import dataclasses
+import math
+import re
+from types import MethodType, SimpleNamespace
+
+import pytest
+from recording_layout import RecordingLayout
+
+# Paper symbols and references an artist should not have to read in a tooltip.
+PAPER_WORDS = re.compile(r"\b(P0|tau|theta|lambda|delta|t_hand|t_b|d_threshold)\b|§|\bpaper\b", re.IGNORECASE)
+
+
+def _armature(bpy):
+    arm = bpy.data.armatures.new("Rig")
+    ob = bpy.data.objects.new("Rig", arm)
+    bpy.context.scene.collection.objects.link(ob)
+    bpy.context.view_layer.objects.active = ob
+    return ob
+
+
+def _draw(bpy, cls):
+    """What panel class ``cls`` draws for the active object."""
+    layout = RecordingLayout(bpy)
+    panel = SimpleNamespace(layout=layout)
+    if hasattr(cls, "draw_settings"):
+        panel.draw_settings = MethodType(cls.draw_settings, panel)
+    cls.draw(panel, bpy.context)
+    return layout
+
+
+def _names(f):
+    """The Blender properties of PainSettings field ``f``."""
+    m = f.metadata
+    out = list(m["props"]) if m["kind"] == "frames" else [f.name]
+    if "auto" in m:
+        out.append(m["switch"][0])
+    return out
+
+
+def _close(a, b):
+    return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9)   # Blender stores floats in single precision
+
+
+def _check_property(rna, f):
+    """The Blender property of field ``f`` carries the core's default, limits and words."""
+    m = f.metadata
+    prop = rna.properties[f.name]
+    assert prop.name == m["label"] and prop.description == m["description"] or m["kind"] == "text"
+    want = m["custom"] if "auto" in m else f.default
+    if m["kind"] in ("number", "integer"):
+        assert _close(prop.default, want), f"{f.name}: default {prop.default} != {want}"
+        assert _close(prop.hard_min, m["min"]) and _close(prop.hard_max, m["max"]), f.name
+        assert _close(prop.soft_min, m.get("soft_min", m["min"])), f.name
+        assert _close(prop.soft_max, m.get("soft_max", m["max"])), f.name
+        assert prop.unit == {"seconds": "TIME_ABSOLUTE", "length": "LENGTH"}.get(m.get("unit"), "NONE"), f.name
+    elif m["kind"] == "vector":
+        assert all(_close(a, b) for a, b in zip(prop.default_array, want)) and prop.array_length == len(want)
+        assert _close(prop.hard_min, m["min"]) and _close(prop.hard_max, m["max"]), f.name
+        assert prop.unit == "LENGTH"
+    elif m["kind"] == "choice":
+        assert prop.default == want
+        assert [(i.identifier, i.name, i.description) for i in prop.enum_items] == list(m["items"])
+    elif m["kind"] == "text":
+        assert prop.default == ("" if "blank" in m else want)
+        assert m["description"] in prop.description
+
+
+def test_every_setting_is_drawn_in_its_section_with_the_cores_default_and_limits(bl):
+    bpy = bl.bpy
+    core = bl.sub("painanim.settings")
+    sidebar = bl.sub("panels.sidebar")
+    rna = bl.sub("operators.props").PAINANIM_PG_settings.bl_rna
+    _armature(bpy)
+    panels = {cls.section: cls for cls in sidebar.classes if hasattr(cls, "section")}
+    assert set(panels) == {key for key, _ in core.SECTIONS}, "a settings section with no panel"
+    drawn = {key: _draw(bpy, cls) for key, cls in panels.items()}
+    for f in dataclasses.fields(core.PainSettings):
+        m = f.metadata
+        layout = drawn[m["section"]]
+        text = m["label"] + " " + m["description"] + " " + m.get("auto", "")
+        assert not PAPER_WORDS.search(text), f"{f.name}: paper words in {text!r}"
+        if "decided_by" in m:
+            assert f"{m['label']}: {m['decided_by']}" in layout.labels(), f.name
+            assert f.name not in rna.properties
+            continue
+        missing = set(_names(f)) - set(layout.props())
+        assert not missing, f"{f.name}: {sorted(missing)} not drawn in the {m['section']!r} panel"
+        if "auto" in m:
+            switch = rna.properties[m["switch"][0]]
+            assert switch.type == "BOOLEAN" and switch.default is False and m["auto"] in switch.description
+        if m["kind"] == "frames":
+            for name, frame in zip(m["props"], m["custom"]):
+                assert rna.properties[name].default == frame
+        else:
+            _check_property(rna, f)
+
+
+def test_settings_round_trip_through_the_properties(bl):
+    bpy = bl.bpy
+    core = bl.sub("painanim.settings")
+    props = bl.sub("operators.props")
+    p = _armature(bpy).painanim
+    default = props.to_pain_settings(p, 30.0)
+    want = core.PainSettings(fps=30.0)
+    for f in dataclasses.fields(want):
+        a, b = getattr(default, f.name), getattr(want, f.name)
+        assert a == b or _close(a, b), f"{f.name}: {a!r} from the panel's defaults, {b!r} in the core"
+    custom = core.PainSettings(
+        impact_bone="Head", impact_point=(0.0, -0.1, 0.05), head_radius=0.09, hand="left",
+        reaction_range=(10, 200), loop_range=(60, 150), walk_range=(0, 90), pain_strength=2.0,
+        stationary_seconds=3.0, loop_delta=2.0, loop_threshold=0.25, arc=(0.1, 0.2, 0.05), seed=7,
+        loop_blend_frames=9, blend_curve="sine", align="xyz", fps=30.0)
+    props.from_pain_settings(p, custom, reaction_frame0=5, walk_frame0=-3)
+    assert (p.reaction_start, p.loop_end, p.walk_start) == (15, 155, -3)
+    back = props.to_pain_settings(p, 30.0, reaction_frame0=5, walk_frame0=-3)
+    for f in dataclasses.fields(custom):
+        a, b = getattr(back, f.name), getattr(custom, f.name)
+        if isinstance(b, tuple):
+            assert len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b)), f.name
+        else:
+            assert a == b or _close(a, b), f"{f.name}: {a!r} != {b!r}"
+    props.from_pain_settings(p, core.PainSettings())
+    assert p.impact_bone == "" and not p.use_impact_point and not p.use_loop_range
+
+
+def test_a_new_field_shows_up_in_the_panel_with_no_other_edit(bl):
+    bpy = bl.bpy
+    core = bl.sub("painanim.settings")
+    props = bl.sub("operators.props")
+    sidebar = bl.sub("panels.sidebar")
+
+    @dataclasses.dataclass
+    class More(core.PainSettings):
+        wobble_seconds: float = core.setting(
+            0.7, "number", label="Wobble", description="How long the knees wobble, in seconds", section="timing",
+            unit="seconds", min=0.0, max=5.0, soft_max=2.0)
+        wobble_side: str = core.setting(
+            "left", "choice", label="Wobble Side", description="Which knee wobbles", section="hand",
+            items=(("left", "Left", "The left knee"), ("right", "Right", "The right knee")))
+        sway: float | None = core.setting(
+            None, "number", label="Sway", description="How far the body sways, a length", section="loop",
+            unit="length", min=0.0, max=3.0, custom=0.25, switch=("use_sway", "Custom Sway"), auto="none")
+
+    group = props.make_settings_group("PAINANIM_PG_probe", More)
+    bpy.utils.register_class(group)
+    bpy.types.Scene.painanim_probe = bpy.props.PointerProperty(type=group)
+    try:
+        ob = _armature(bpy)
+        p = bpy.context.scene.painanim_probe
+        rna = p.bl_rna
+        for f in dataclasses.fields(More):
+            if "decided_by" not in f.metadata:
+                assert set(_names(f)) <= set(rna.properties.keys()), f.name
+        _check_property(rna, next(f for f in dataclasses.fields(More) if f.name == "wobble_seconds"))
+        for section, names in (("timing", {"wobble_seconds"}), ("hand", {"wobble_side"}),
+                               ("loop", {"sway", "use_sway"})):
+            layout = RecordingLayout(bpy)
+            sidebar.draw_section(layout, ob, p, section, More)
+            assert names <= set(layout.props()), section
+        s = props.to_pain_settings(p, 30.0, settings_cls=More)
+        assert type(s) is More and _close(s.wobble_seconds, 0.7) and s.wobble_side == "left" and s.sway is None
+        p.wobble_seconds, p.wobble_side, p.use_sway, p.sway = 1.25, "right", True, 0.5
+        s = props.to_pain_settings(p, 30.0, settings_cls=More)
+        assert (s.wobble_seconds, s.wobble_side, s.sway) == (1.25, "right", 0.5)
+        with pytest.raises(TypeError):   # Blender holds the field's limits too
+            p.wobble_side = 3
+        p.wobble_seconds = 99.0
+        assert p.wobble_seconds == 5.0
+    finally:
+        del bpy.types.Scene.painanim_probe
+        bpy.utils.unregister_class(group)
