@@ -203,6 +203,8 @@ class PainReport(_Record):
     event_reason: str = ""              # why that event (or why none)
     loop_material: str = ""             # stationary stretch / settled tail / given
     loop_note: str = ""                 # what was done to make it loop, if anything
+    impact_side: str = ""               # the side of the struck bone the hand goes to
+    impact_side_reason: str = ""        # ... and why
 
 
 @functools.lru_cache(maxsize=8)

@@ -86,7 +86,46 @@ def test_long_takes_react_to_one_event_and_say_which(results, case):
         assert abs(rep.event.peak / rep.fps - 12.2) < 0.6   # the first shove, while standing
 
 
-def test_a_range_given_keeps_its_hit_and_reports_no_event(results):
+def test_a_range_given_keeps_its_hit_and_reports_the_event_in_it(results):
     r = _result(results, "one_shove", "cmu")
-    assert r.report.event is None and r.report.event_reason == "reaction_range given"
-    assert r.report.hit_frame == round(700 * 30 / 30)
+    assert r.report.event_reason.startswith("reaction_range given; in it, ")
+    assert r.report.hit_frame == 700 and 700 <= r.report.event.peak <= 800   # the shove at 24.0 s
+    assert abs(r.report.event.peak / 30.0 - 24.0) < 0.6
+
+
+def test_the_hand_goes_to_the_side_the_blow_came_from(results):
+    from painanim import anatomy
+
+    for case, walk in (("pushes_auto", "cmu"), ("boxing_x3", "cmu"), ("falls_auto", "bandai")):
+        r = _result(results, case, walk)
+        rep = r.report
+        assert rep.impact_side == rep.event.from_side and rep.event.from_side in rep.impact_side_reason
+        head = r.motion.skeleton.index(rep.impact_bone)
+        forward, left, up = anatomy.body_axes(r.base_motion, head)
+        towards = {"front": forward, "back": -forward, "left": left, "right": -left}[rep.impact_side]
+        p = np.asarray(rep.impact_point)
+        radial = p - (p @ up) * up
+        assert radial @ towards > 0.9 * np.linalg.norm(radial)
+        assert rep.palm_error_max < 0.01 * r.motion.figure_height()   # the palm is there
+
+
+def test_given_points_win_and_a_clip_without_a_blow_keeps_the_papers_rear_point():
+    walk, box = read_clip(WALKS["cmu"]), read_clip(BOXING)
+    # the seated stretch and the get-up: no blow in the range
+    r = pipeline.make_it_hurt(walk, box, PainSettings(reaction_range=(2440, 3069), loop_range=(2480, 2760)))
+    assert r.report.event is None or r.report.event.kind == "fall"
+    assert r.report.impact_side == "back" and "paper" in r.report.impact_side_reason
+    r = pipeline.make_it_hurt(walk, box, PainSettings(impact_point=(0.0, 12.0, -9.0)))
+    assert r.report.impact_side == "given" and r.report.impact_point == [0.0, 12.0, -9.0]
+
+
+def test_a_side_the_arm_cannot_hold_gives_way_to_the_rear():
+    """The boxer is struck from the left: the right hand holds the left of the head; the
+    left hand, whose elbow would swing round holding its own side, holds the rear."""
+    walk, box = read_clip(WALKS["cmu"]), read_clip(BOXING)
+    right = pipeline.make_it_hurt(walk, box, PainSettings(hand="right")).report
+    left = pipeline.make_it_hurt(walk, box, PainSettings(hand="left")).report
+    assert right.impact_side == right.event.from_side == "left"
+    assert left.impact_side == "back" and "cannot hold that side" in left.impact_side_reason
+    for rep in (right, left):
+        assert rep.hand_options.arm_swing_ratio <= 1.5 and max(rep.hand_options.pop_ratio) <= 1.25

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from clips import read_clip as _read
 
-from painanim import blend, ik, pipeline, resample, retarget, space
+from painanim import anatomy, blend, ik, pipeline, resample, retarget, space
 from painanim.settings import PainSettings
 
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
@@ -255,11 +255,21 @@ def test_bone_lengths_are_the_rest_lengths(runs, key):
     assert run.result.report.bone_length_error == pytest.approx(err, abs=1e-9 * run.result.motion.figure_height())
 
 
+def _struck_point(m, side):
+    """The automatic impact point: on the side of the head the blow came from (the rear
+    when no event was found), a head radius out from a head radius up the head joint."""
+    if side == "back":
+        return ik.default_impact_point(m)
+    forward, left, up = anatomy.body_axes(m, None)   # None: the head
+    r = anatomy.head_radius(m)
+    return r * up + r * {"front": forward, "left": left, "right": -left}[side]
+
+
 def _palm_errors(run, bone="head", point=None):
     m = run.result.motion
     side = run.result.report.hand
     world = m.forward_kinematics()
-    point = ik.default_impact_point(m) if point is None else np.asarray(point, dtype=float)
+    point = _struck_point(m, run.result.report.impact_side) if point is None else np.asarray(point, dtype=float)
     target = ik.impact_target(m, bone, point, world)
     u, f, h = ik.arm_joints(m.skeleton, side)
     palm = ik.contact_positions(m, h, ik.palm_point(m, side), world)

@@ -15,12 +15,13 @@ else the one that fails least.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
+from .. import anatomy, ik
 from .. import blend as _blend
-from .. import ik
 from ..motion import Motion
 from ..settings import PainSettings
 from .quality import Pops, transition_list
@@ -54,6 +55,8 @@ class Hand:
     point: np.ndarray    # the impact point in its local frame
     contact: np.ndarray  # the palm point put on the target
     side: str
+    impact_side: str     # which side of the struck bone the point lies on
+    impact_reason: str   # ... and why
 
 
 class ArmWindows:
@@ -223,16 +226,26 @@ class _Search:
         return reach, profile, options
 
 
-def _impact(base: Motion, s: PainSettings, rolemap) -> tuple:
-    """``(bone, point)``: the struck joint and the impact point in its local frame."""
+def _impact(base: Motion, s: PainSettings, rolemap, struck_from: str | None) -> tuple:
+    """``(bone, point, side, reason)``: the struck joint, the impact point in its local
+    frame, and which side of it and why.  An explicit point wins; on the head the
+    automatic point lies on the side the blow came from (``struck_from``: the face for
+    a blow from the front, the back of the head for one from behind), else on the rear
+    surface (the paper's choice)."""
     sk = base.skeleton
     bone = impact_joint(sk, s.impact_bone)
     head = _blend.role_index(sk, "head", rolemap)
     if s.impact_point is not None:
-        return bone, np.asarray(s.impact_point, dtype=float)
-    if bone == head:
-        return bone, ik.default_impact_point(base, bone, radius=s.head_radius, rolemap=rolemap)
-    raise ValueError(f"setting 'impact_point': needed when the impact bone ({sk.names[bone]!r}) is not the head")
+        return bone, np.asarray(s.impact_point, dtype=float), "given", "the impact point setting"
+    if bone != head:
+        raise ValueError(f"setting 'impact_point': needed when the impact bone ({sk.names[bone]!r}) is not the head")
+    if struck_from is None:
+        point = ik.default_impact_point(base, bone, radius=s.head_radius, rolemap=rolemap)
+        return bone, point, "back", "no event found: the rear of the head (the paper's choice)"
+    r = anatomy.head_radius(base, bone, rolemap) if s.head_radius is None else float(s.head_radius)
+    forward, left, up = anatomy.body_axes(base, bone, rolemap)
+    towards = {"front": forward, "back": -forward, "left": left, "right": -left}[struck_from]
+    return bone, r * up + r * towards, struck_from, f"the blow came from the {struck_from}"
 
 
 def _side(base: Motion, s: PainSettings, plan: HandPlan, target, world, rolemap) -> str:
@@ -250,14 +263,38 @@ def _side(base: Motion, s: PainSettings, plan: HandPlan, target, world, rolemap)
     return min(dist, key=lambda sd: (dist[sd], sd != "right"))
 
 
-def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops) -> Hand:
-    """The palm to the impact point on ``base`` (the body stages) as ``plan`` says."""
-    rolemap = _blend._detect_roles(base.skeleton)
-    bone, point = _impact(base, s, rolemap)
-    world = base.forward_kinematics()
+def _solve(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops, struck_from,
+           rolemap, world) -> Hand:
+    bone, point, impact_side, impact_reason = _impact(base, s, rolemap, struck_from)
     target = ik.impact_target(base, bone, point, world)
     side = _side(base, s, plan, target, world, rolemap)
     contact = ik.palm_point(base, side, rolemap=rolemap)
     search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap)
     reach, profile, options = search.run()
-    return Hand(reach, profile, options, bone, point, search.contact, side)
+    return Hand(reach, profile, options, bone, point, search.contact, side, impact_side, impact_reason)
+
+
+def _failure(hand: Hand) -> float:
+    """How far the reach misses its limits: the worse of pop and arm-swing ratio over
+    their limits (at most 1 when it holds)."""
+    o = hand.options
+    return max(max(o["pop_ratio"]) / HAND_POP_LIMIT, o["arm_swing_ratio"] / ARM_STEP_LIMIT)
+
+
+def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops,
+          struck_from: str | None = None) -> Hand:
+    """The palm to the impact point on ``base`` (the body stages) as ``plan`` says;
+    ``struck_from`` is the side the blow came from (front, back, left, right), if known.
+    A side of the head the arm cannot hold without popping or swinging its elbow round
+    (the hand of that same side, often) gives way to the rear of the head when that
+    holds better; the reason says so."""
+    rolemap = _blend._detect_roles(base.skeleton)
+    world = base.forward_kinematics()
+    hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world)
+    if struck_from in ("left", "right") and s.impact_point is None and _failure(hand) > 1.0:
+        rear = _solve(base, s, plan, windows, pops, None, rolemap, world)
+        if _failure(rear) < _failure(hand):
+            why = (f"the blow came from the {struck_from}, but the {hand.side} arm cannot hold that side smoothly "
+                   f"(its elbow swings or pops): the rear of the head")
+            return dataclasses.replace(rear, impact_reason=why)
+    return hand

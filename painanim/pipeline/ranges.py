@@ -100,6 +100,15 @@ def _event_span(R: Motion, fps: float, world) -> tuple:
     return first, last, evs[i], why, events.settle_from(evs, i, last)
 
 
+def _event_within(R: Motion, fps: float, world, first: int, last: int) -> tuple:
+    """``(event, reason)``: the event :func:`events.choose` picks among those that peak
+    in ``first .. last`` (a range the user gave: the hit stays its first frame; the
+    event tells which side the blow came from)."""
+    evs = [e for e in events.analyze(R, world) if first <= e.peak <= last]
+    i, why = events.choose(evs, fps)
+    return (None if i is None else evs[i]), f"reaction_range given; in it, {why}"
+
+
 def _loop_material(R: Motion, search: tuple, fps: float, world) -> tuple:
     """``(first, last, kind)``: what the hurt loop is made of, inside ``search``
     (frames ``start .. stop-1``): the longest stationary stretch of ``LOOP_MIN_SECONDS``,
@@ -128,6 +137,7 @@ def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, wor
     if s.reaction_range is not None:
         r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames, src_frames)
         earliest = r_first
+        event, why = _event_within(R, fps, world, r_first, r_last)
     else:
         earliest, r_last, event, why, rest_from = _event_span(R, fps, world)
         r_first = None
