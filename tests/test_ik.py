@@ -1,11 +1,11 @@
-"""The hand to the impact point (paper §7, algorithms.md §4): two-bone IK, reach profile,
+"""The hand to the impact point (paper §7, docs/design.md §4): two-bone IK, reach profile,
 impact target, palm contact, on the Bandai, CMU and assimp skeletons."""
 
 import numpy as np
 import pytest
 from clips import read_clip as _read
 
-from painanim import anatomy, ik, quat, roles, space
+from painanim import anatomy, ik, quat, reach, roles, space
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +129,7 @@ def _unit(v):
 # -- reach profile ---------------------------------------------------------------------------------
 
 def test_reach_profile():
-    p = ik.reach_profile(100, 10, 20, 60, 15, curve="sine")
+    p = reach.reach_profile(100, 10, 20, 60, 15, curve="sine")
     assert p.reach == (10, 30) and p.hold == (30, 60) and p.release == (60, 75)
     w = p.weight
     assert np.all(w[:11] == 0.0) and np.all(w[29:60] == 1.0) and np.all(w[74:] == 0.0)
@@ -137,13 +137,13 @@ def test_reach_profile():
     assert p.bump[10] == 0.0 and p.bump[29] == 0.0 and p.bump[19] == pytest.approx(np.sin(np.pi * 9 / 19))
     assert p.bump[60] == 0.0 and p.bump[74] == 0.0 and p.bump[67] == pytest.approx(1.0)
     assert np.all(p.bump[30:60] == 0.0) and np.all(p.bump[:10] == 0.0) and np.all(p.bump[75:] == 0.0)
-    never = ik.reach_profile(50, 5, 10)
+    never = reach.reach_profile(50, 5, 10)
     assert never.hold == (15, 50) and never.release == (50, 50) and np.all(never.weight[14:] == 1.0)
-    cut = ik.reach_profile(20, 5, 1, 10, 1)
+    cut = reach.reach_profile(20, 5, 1, 10, 1)
     assert cut.weight[4] == 0.0 and np.all(cut.weight[5:10] == 1.0) and cut.weight[10] == 0.0
     for bad in ((100, 90, 20), (100, -1, 10), (100, 10, 20, 20), (100, 10, 20, 90, 20), (100, 10, 0)):
         with pytest.raises(ValueError):
-            ik.reach_profile(*bad)
+            reach.reach_profile(*bad)
 
 
 # -- rest frame, head target, palm ------------------------------------------------------------------
@@ -157,7 +157,7 @@ def test_impact_target_is_behind_the_head_and_follows_it(clips, name):
     assert 0.04 * m.figure_height() < r < 0.08 * m.figure_height()
     assert np.linalg.norm(point) == pytest.approx(np.sqrt(2.0) * r)
     pos, rot = m.forward_kinematics()
-    target = ik.impact_target(m, "head", point)
+    target = reach.impact_target(m, "head", point)
     rel = target - pos[:, head]
     np.testing.assert_allclose(np.linalg.norm(rel, axis=1), np.linalg.norm(point), rtol=1e-12)
     np.testing.assert_allclose(quat.rotate(quat.conjugate(rot[:, head]), rel), np.broadcast_to(point, rel.shape),
@@ -214,7 +214,7 @@ def _profile(m, start_s=0.4, reach_s=0.5, hold_s=2.0):
     fps = m.fps
     start, t_hand = int(start_s * fps), int(reach_s * fps)
     hold_until = start + t_hand + int(hold_s * fps)
-    return ik.reach_profile(m.num_frames, start, t_hand, hold_until, t_hand)
+    return reach.reach_profile(m.num_frames, start, t_hand, hold_until, t_hand)
 
 
 @pytest.mark.parametrize("name", ["bandai", "cmu", "boxing"])
@@ -222,12 +222,12 @@ def test_palm_on_the_back_of_the_head(clips, name):
     m = clips[name]
     before = (m.translations.copy(), m.rotations.copy())
     prof = _profile(m)
-    res = ik.hand_to_impact(m, prof)
+    res = reach.hand_to_impact(m, prof)
     out = res.motion
     assert res.side == "right"
     u, f, h = res.joints
     held = np.arange(*prof.hold)
-    palm = ik.contact_positions(out, h, res.contact)
+    palm = reach.contact_positions(out, h, res.contact)
     err = np.linalg.norm(palm - res.target, axis=1)
     cm = _cm(m)
     assert np.all(res.reachable[held])
@@ -269,7 +269,7 @@ def test_palm_on_the_back_of_the_head(clips, name):
 def test_pole_swivel_keeps_the_source_elbow_side(clips, name):
     m = clips[name]
     prof = _profile(m)
-    res = ik.hand_to_impact(m, prof, swivel="pole")
+    res = reach.hand_to_impact(m, prof, policy=reach.ReachPolicy(swivel="pole"))
     u, f, h = res.joints
     src, out = m.world_positions(), res.motion.world_positions()
     act = np.nonzero(prof.weight > 0.0)[0]
@@ -277,7 +277,7 @@ def test_pole_swivel_keeps_the_source_elbow_side(clips, name):
     s_perp = _perp(src[act, f] - src[act, u], axis)
     o_perp = _perp(out[act, f] - src[act, u], axis)
     cond = np.linalg.norm(s_perp, axis=1) / np.linalg.norm(src[act, f] - src[act, u], axis=1)
-    good = cond >= ik.POLE_CONDITION[1]
+    good = cond >= reach.POLE_CONDITION[1]
     side = np.sum(s_perp * o_perp, axis=1)
     normal = np.cross(axis, s_perp)
     off_plane = np.abs(np.sum(_unit(normal) * o_perp, axis=1))
@@ -286,14 +286,14 @@ def test_pole_swivel_keeps_the_source_elbow_side(clips, name):
     assert np.all(side[good] > 0.0)
     assert off_plane[good].max() < 1e-6 * m.figure_height()
     held = np.arange(*prof.hold)
-    err = np.linalg.norm(ik.contact_positions(res.motion, h, res.contact)[held] - res.target[held], axis=1)
+    err = np.linalg.norm(reach.contact_positions(res.motion, h, res.contact)[held] - res.target[held], axis=1)
     assert err.max() < _cm(m)
 
 
 def test_tiny_weights_give_the_source_back(clips):
     for m in clips.values():
         w = np.full(m.num_frames, 1e-9)
-        res = ik.hand_to_impact(m, w, arc=None)
+        res = reach.hand_to_impact(m, w, arc=None)
         u, f, h = res.joints
         scale = m.figure_height()
         assert np.abs(res.motion.world_positions() - m.world_positions()).max() < 1e-6 * scale
@@ -308,8 +308,8 @@ def test_carried_swivel_does_not_spin_where_the_pole_does(clips):
     for swivel in ("pole", "carry"):
         worst = 0.0
         for s0 in (629, 707):
-            prof = ik.reach_profile(m.num_frames, s0, th, s0 + 2 * th, th)
-            res = ik.hand_to_impact(m, prof, swivel=swivel)
+            prof = reach.reach_profile(m.num_frames, s0, th, s0 + 2 * th, th)
+            res = reach.hand_to_impact(m, prof, policy=reach.ReachPolicy(swivel=swivel))
             f = res.joints[1]
             sl = slice(s0, s0 + 4 * th + 1)
             elbow = _steps(res.motion.world_positions()[sl, f]).max()
@@ -324,7 +324,7 @@ def test_left_right_and_auto(clips):
     m = clips["bandai"]
     prof = _profile(m)
     sk = m.skeleton
-    left = ik.hand_to_impact(m, prof, hand="left")
+    left = reach.hand_to_impact(m, prof, hand="left")
     assert left.side == "left"
     changed = set(np.nonzero(np.any(left.motion.rotations != m.rotations, axis=(0, 2)))[0].tolist())
     assert changed == set(anatomy.arm_joints(sk, "left")[:2])
@@ -333,9 +333,9 @@ def test_left_right_and_auto(clips):
     # auto: the hand nearer the target when the reach starts
     for side in ("left", "right"):
         hj = anatomy.arm_joints(sk, side)[2]
-        palm = ik.contact_positions(m, hj, anatomy.palm_point(m, side))
+        palm = reach.contact_positions(m, hj, anatomy.palm_point(m, side))
         target = palm + np.array([0.0, 10.0, 5.0])  # moves with the walking character
-        res = ik.reach_hand(m, target, prof, hand="auto")
+        res = reach.reach_hand(m, target, prof, hand="auto")
         assert res.side == side
         assert res.error[held].max() < _cm(m)
 
@@ -345,10 +345,10 @@ def test_keep_hand_world_or_local(clips):
     prof = _profile(m)
     u, f, h = anatomy.arm_joints(m.skeleton, "right")
     act = prof.weight > 0.0
-    world = ik.hand_to_impact(m, prof, keep_hand="world")
+    world = reach.hand_to_impact(m, prof, policy=reach.ReachPolicy(keep_hand="world"))
     g_src, g_out = m.world_rotations(), world.motion.world_rotations()
     np.testing.assert_allclose(np.abs(np.sum(g_src[act, h] * g_out[act, h], axis=-1)), 1.0, atol=1e-9)
-    local = ik.hand_to_impact(m, prof)
+    local = reach.hand_to_impact(m, prof)
     np.testing.assert_array_equal(local.motion.rotations[:, h], m.rotations[:, h])
     for res in (world, local):
         held = np.arange(*prof.hold)
@@ -360,9 +360,9 @@ def test_hand_in_blender_space_is_the_same_motion(clips):
     prof = _profile(m)
     s, _ = space.guess_scale(m)
     R = space.axis_conversion("-Z", "Y", "Y", "Z")
-    file_res = ik.hand_to_impact(m, prof)
+    file_res = reach.hand_to_impact(m, prof)
     bl = space.to_blender(m)
-    bl_res = ik.hand_to_impact(bl, prof)
+    bl_res = reach.hand_to_impact(bl, prof)
     np.testing.assert_allclose(bl_res.motion.world_positions(), s * file_res.motion.world_positions() @ R.T, atol=1e-6)
     held = np.arange(*prof.hold)
     assert bl_res.error[held].max() < 0.01  # 1 cm, in metres
@@ -372,15 +372,15 @@ def test_hand_to_point_takes_a_target_function(clips):
     m = clips["cmu"]
     prof = _profile(m)
     point = anatomy.default_impact_point(m)
-    fn = lambda motion, world: ik.impact_target(motion, "head", point, world)  # noqa: E731
-    out = ik.hand_to_point(m, "right", fn, prof)
-    ref = ik.hand_to_impact(m, prof)
+    fn = lambda motion, world: reach.impact_target(motion, "head", point, world)  # noqa: E731
+    out = reach.hand_to_point(m, "right", fn, prof)
+    ref = reach.hand_to_impact(m, prof)
     np.testing.assert_array_equal(out.rotations, ref.motion.rotations)
     # plain weights without the arc's bump are allowed too
-    plain = ik.hand_to_point(m, "left", ik.impact_target(m, "head", point), prof.weight)
+    plain = reach.hand_to_point(m, "left", reach.impact_target(m, "head", point), prof.weight)
     held = np.arange(*prof.hold)
     hj = anatomy.arm_joints(m.skeleton, "left")[2]
-    palm = ik.contact_positions(plain, hj, anatomy.palm_point(m, "left"))
+    palm = reach.contact_positions(plain, hj, anatomy.palm_point(m, "left"))
     assert np.linalg.norm(palm[held] - ref.target[held], axis=1).max() < _cm(m)
 
 
@@ -390,8 +390,9 @@ def test_explicit_joints_and_contact(clips):
     sk = m.skeleton
     joints = (sk.index("RightShoulder"), sk.index("RightElbow"), sk.index("RightWrist"))
     wrist = np.zeros(3)
-    target = ik.impact_target(m, "Head", [0.0, 10.0, -10.0])
-    res = ik.reach_hand(m, target, prof, joints=joints, contact=wrist, arc=None, path="linear")
+    target = reach.impact_target(m, "Head", [0.0, 10.0, -10.0])
+    res = reach.reach_hand(m, target, prof, joints=joints, contact=wrist, arc=None,
+                           policy=reach.ReachPolicy(path="linear"))
     held = np.arange(*prof.hold)
     p = m.replace(rotations=res.motion.rotations).world_positions()[:, joints[2]]
     assert np.linalg.norm(p[held] - target[held], axis=1).max() < _cm(m)
@@ -402,11 +403,11 @@ def test_inputs_not_mutated(clips):
     snap = (m.translations.copy(), m.rotations.copy(), m.skeleton.offsets.copy(), m.skeleton.end_sites.copy())
     prof = _profile(m)
     w_before = prof.weight.copy()
-    target = ik.impact_target(m, "head", anatomy.default_impact_point(m))
+    target = reach.impact_target(m, "head", anatomy.default_impact_point(m))
     t_before = target.copy()
     for kw in ({}, {"keep_hand": "world"}, {"swivel": "pole"}, {"path": "linear"}):
-        ik.reach_hand(m, target, prof, **kw)
-    ik.hand_to_impact(m, prof, hand="auto")
+        reach.reach_hand(m, target, prof, policy=reach.ReachPolicy(**kw))
+    reach.hand_to_impact(m, prof, hand="auto")
     anatomy.palm_point(m)
     anatomy.body_axes(m, "head")
     a, b, c, t, _, _ = _random_chains(20)
@@ -425,24 +426,53 @@ def test_errors(clips):
     prof = _profile(m)
     F = m.num_frames
     with pytest.raises(ValueError, match="right, left, auto"):
-        ik.hand_to_impact(m, prof, hand="both")
+        reach.hand_to_impact(m, prof, hand="both")
     with pytest.raises(ValueError, match="keep_hand"):
-        ik.hand_to_impact(m, prof, keep_hand="free")
+        reach.ReachPolicy(keep_hand="free")
     with pytest.raises(ValueError, match="swivel"):
-        ik.hand_to_impact(m, prof, swivel="up")
+        reach.hand_to_impact(m, prof, policy=reach.ReachPolicy(swivel="up"))
     with pytest.raises(ValueError, match="weights"):
-        ik.reach_hand(m, np.zeros(3), np.full(F, 1.5))
+        reach.reach_hand(m, np.zeros(3), np.full(F, 1.5))
     with pytest.raises(ValueError, match="weights"):
-        ik.reach_hand(m, np.zeros(3), np.ones(F - 1))
+        reach.reach_hand(m, np.zeros(3), np.ones(F - 1))
     with pytest.raises(ValueError, match="bump"):
-        ik.reach_hand(m, np.zeros(3), prof.weight, bump=np.zeros(3))
+        reach.reach_hand(m, np.zeros(3), prof.weight, bump=np.zeros(3))
     with pytest.raises(ValueError, match="one chain"):
-        ik.reach_hand(m, np.zeros(3), prof, joints=(13, 12, 11))
+        reach.reach_hand(m, np.zeros(3), prof, joints=(13, 12, 11))
     with pytest.raises(ValueError, match="auto"):
-        ik.reach_hand(m, np.zeros(3), prof, hand="auto", joints=(11, 12, 13))
+        reach.reach_hand(m, np.zeros(3), prof, hand="auto", joints=(11, 12, 13))
     with pytest.raises(ValueError, match="local_point"):
-        ik.hand_to_impact(m, prof, bone="Chest")
+        reach.hand_to_impact(m, prof, bone="Chest")
     with pytest.raises(ValueError, match="neither a joint name nor a known bone role"):
-        ik.impact_target(m, "Tail", np.zeros(3))
+        reach.impact_target(m, "Tail", np.zeros(3))
     with pytest.raises(ValueError, match="path"):
-        ik.reach_hand(m, np.zeros(3), prof, path="curvy")
+        reach.ReachPolicy(path="curvy")
+    with pytest.raises(ValueError, match="path"):
+        reach.reach_path(np.zeros((1, 3)), np.ones((1, 3)), np.ones(1), np.zeros((1, 3)), np.ones((1, 3)), "curvy")
+    with pytest.raises(ValueError, match="not both"):
+        reach.reach_hand(m, np.zeros(3), prof, policy=reach.ReachPolicy(), swivel="pole")
+
+
+def test_swivel_and_path_strings_build_the_policy(clips):
+    m = clips["cmu"]
+    prof = _profile(m)
+    target = reach.impact_target(m, "head", anatomy.default_impact_point(m))
+    loose = reach.reach_hand(m, target, prof, swivel="pole", path="linear")
+    policy = reach.ReachPolicy(reach.Swivel.POLE, reach.GoalPath.LINEAR)
+    assert policy == reach.ReachPolicy("pole", "linear") and policy.keep_hand is reach.KeepHand.LOCAL
+    typed = reach.reach_hand(m, target, prof, policy=policy)
+    np.testing.assert_array_equal(loose.motion.rotations, typed.motion.rotations)
+    default = reach.reach_hand(m, target, prof)
+    assert not np.array_equal(loose.motion.rotations, default.motion.rotations)
+    np.testing.assert_array_equal(default.motion.rotations,
+                                  reach.reach_hand(m, target, prof, swivel="carry").motion.rotations)
+
+
+def test_moved_names_still_read_through_ik():
+    # The pipeline reads these as ik.<name> until it imports them from their modules.
+    for name, module in (("reach_hand", reach), ("reach_profile", reach), ("HandReach", reach),
+                         ("impact_target", reach), ("contact_positions", reach), ("palm_point", anatomy),
+                         ("arm_joints", anatomy), ("default_impact_point", anatomy)):
+        assert getattr(ik, name) is getattr(module, name)
+    with pytest.raises(AttributeError):
+        ik.hand_frame  # noqa: B018  (not moved through ik: anatomy's only)

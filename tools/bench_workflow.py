@@ -78,7 +78,7 @@ def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:
     keys = blender_env.sub("operators.keys")
     nla = blender_env.sub("operators.nla")
     bake = blender_env.sub("operators.bake")
-    ik = blender_env.sub("painanim.ik")
+    reach_mod = blender_env.sub("painanim.reach")
     ob = _fresh_samples()
     _bake_with_length(ob, frames_wanted)
     p = ob.painanim
@@ -97,7 +97,7 @@ def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:
 
     # Ours: the IK on the whole timeline, then writing the hand track.
     def ours():
-        r = ik.reach_hand(base, reach.target, reach.weight, hand=reach.side, bump=reach.bump)
+        r = reach_mod.reach_hand(base, reach.target, reach.weight, hand=reach.side, bump=reach.bump)
         layer = nla.Layer("hand", r.motion, f0 - 1, f1 - 1, joints=list(result.hand_joints),
                           locations=[], hold=False)
         act, _ = keys.write_motion(ob, layer.motion.frames(layer.first, layer.last + 1), rig,
