@@ -12,7 +12,6 @@ bake's stage ranges and quality figures are this group's own properties.
 from __future__ import annotations
 
 import dataclasses
-import json
 
 import bpy
 from bpy.props import (
@@ -26,6 +25,7 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..painanim import report
 from ..painanim import settings as _settings
 from ..painanim.settings import PainSettings, is_optional
 
@@ -82,11 +82,10 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
     last_report: StringProperty(name="Last Report", default="", options={"HIDDEN"},
                                 description="Quality figures of the last bake (JSON)")
 
-    def report_dict(self) -> dict:
-        try:
-            return json.loads(self.last_report) if self.last_report else {}
-        except ValueError:
-            return {}
+    def last_bake(self):
+        """The last bake's :class:`~painanim.report.PainReport` (parsed once per bake,
+        not on every redraw), or None."""
+        return report.cached(self.last_report)
 
 
 def switch_name(f: dataclasses.Field) -> str:

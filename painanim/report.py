@@ -74,6 +74,9 @@ def _read(hint, value):
     if isinstance(hint, type) and issubclass(hint, _Record):
         return None if value is None else hint.from_dict(value)
     args = typing.get_args(hint)
+    records = [a for a in args if isinstance(a, type) and issubclass(a, _Record)]
+    if records and typing.get_origin(hint) is not list:   # Optional[record]
+        return None if value is None else records[0].from_dict(value)
     if typing.get_origin(hint) is list and args and isinstance(args[0], type) and issubclass(args[0], _Record):
         return [args[0].from_dict(v) for v in value]
     return value
@@ -205,6 +208,34 @@ class PainReport(_Record):
     loop_note: str = ""                 # what was done to make it loop, if anything
     impact_side: str = ""               # the side of the struck bone the hand goes to
     impact_side_reason: str = ""        # ... and why
+    unit: str = ""                      # the motion's unit ("m" in Blender, "file" as read)
+    figure_height: float = 0.0          # standing height of the result's figure, in that unit
+
+    def notices(self) -> list:
+        """What an artist should look at, most important first: plain sentences (empty
+        when the bake is clean).  Limits as in docs/design.md §8, lengths for a 1.7 m
+        body."""
+        out = []
+        if self.event is None and self.event_reason.startswith("no hit"):
+            out.append("No hit found in the reaction clip: it plays as it is")
+        if self.worst_pop_ratio > self.pop_limit:
+            worst = max(self.transitions, key=lambda tr: tr.pop_ratio)
+            out.append(f"{worst.kind.replace('_', ' ').capitalize()} at frame {worst.frame} jumps "
+                       f"{worst.pop_ratio:.1f}x faster than the clips around it (limit {self.pop_limit:g}x)")
+        scale = 1.7 / self.figure_height if self.figure_height > 0 else None
+        if scale is not None and (self.palm_error_max or 0.0) * scale > PALM_LIMIT_M:
+            out.append(f"The palm misses the impact point by {self.palm_error_max * scale * 100:.1f} cm "
+                       f"(for a 1.7 m body) on held frames")
+        if self.unreachable_held_frames:
+            out.append(f"The impact point is out of the arm's reach on {self.unreachable_held_frames} held frames")
+        if "cannot hold" in self.impact_side_reason:
+            out.append(self.impact_side_reason[0].upper() + self.impact_side_reason[1:])
+        if self.loop_note:
+            out.append("Hurt loop: " + self.loop_note)
+        return out
+
+
+PALM_LIMIT_M = 0.01   # the palm holds the impact point within 1 cm (1.7 m body)
 
 
 @functools.lru_cache(maxsize=8)

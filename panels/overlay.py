@@ -20,10 +20,10 @@ def impact_world_point(ob):
     if p.use_impact_point:
         bone, local = p.impact_bone, np.array(p.impact_point)
     else:
-        rep = p.report_dict()
-        bone, local = rep.get("impact_bone"), rep.get("impact_point")
-        if bone is None or local is None:
+        rep = p.last_bake()
+        if rep is None:
             return None
+        bone, local = rep.impact_bone, rep.impact_point
         local = np.array(local, dtype=float)
     pb = ob.pose.bones.get(bone) if bone else None
     if pb is None:

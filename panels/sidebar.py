@@ -183,17 +183,37 @@ class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
                 row = box.row()
                 row.label(text=st.name.replace("_", " "))
                 row.label(text=f"{st.frame_start} - {st.frame_end}")
-        rep = p.report_dict()
-        if rep:
-            box = layout.box()
-            box.label(text="Last Bake", icon="INFO")
-            box.label(text=f"Palm to target: {rep.get('palm_error_max', 0.0) * 100:.2f} cm (held frames)")
-            box.label(text=f"Worst pop: {rep.get('worst_pop_ratio', 0.0):.2f}x the source clips")
-            box.label(text=f"Bone length drift: {rep.get('bone_length_error', 0.0):.1e} m")
-            loop = rep.get("loop", {})
-            box.label(text=f"Loop graph: {loop.get('nodes', 0)} nodes, {loop.get('edges', 0)} edges, "
-                           f"{loop.get('transitions_used', 0)} transitions")
-            box.label(text=f"Back to the walk: {rep.get('final_walk_error', 0.0):.1e} m")
+        rep = p.last_bake()
+        if rep is not None:
+            draw_last_bake(layout, rep)
+
+
+def _length(rep, value: float) -> str:
+    return f"{value * 100:.1f} cm" if rep.unit == "m" else f"{value:.3g} (clip units)"
+
+
+def draw_last_bake(layout, rep) -> None:
+    """The last bake: what to look at first (its notices), what it reacted to and where
+    the hand went, then the figures in a collapsed part."""
+    box = layout.box()
+    notices = rep.notices()
+    box.label(text="Last Bake" + (f": {len(notices)} to look at" if notices else ": clean"),
+              icon="ERROR" if notices else "CHECKMARK")
+    for text in notices:
+        box.label(text=text, icon="DOT")
+    if rep.event is not None:
+        side = f", from the {rep.event.from_side}" if rep.event.from_side else ""
+        box.label(text=f"Reacts to: {rep.event.kind.replace('_', ' ')} at {rep.event.peak / rep.fps:.1f} s{side}")
+    box.label(text=f"Hand: {rep.hand}, on the {rep.impact_side} of the {rep.impact_bone}")
+    header, body = box.panel("PAINANIM_bake_figures", default_closed=True)
+    header.label(text="Figures")
+    if body is None:
+        return
+    body.label(text=f"Palm to target: {_length(rep, rep.palm_error_max or 0.0)} (held frames)")
+    body.label(text=f"Worst jump: {rep.worst_pop_ratio:.2f}x the clips around it")
+    body.label(text=f"Hurt loop: {rep.loop.frames / rep.fps:.1f} s from {rep.loop_material}, "
+                    f"{rep.loop.transitions_used} transitions")
+    body.label(text=f"Back to the walk: {_length(rep, rep.final_walk_error)}")
 
 
 class PAINANIM_PT_tracks(_SubPanel, bpy.types.Panel):

@@ -36,6 +36,10 @@ class RecordingLayout:
     def separator(self, **kw):
         pass
 
+    def panel(self, idname, default_closed=False, **kw):
+        """A layout panel: ``(header, body)``, drawn open so the test sees its body."""
+        return self._child(), self._child()
+
     def props(self):
         """Names of the properties drawn so far."""
         return [name for kind, _, name in self.log if kind in ("prop", "prop_search")]

@@ -28,6 +28,7 @@ def test_report_is_typed_and_round_trips_through_json(result):
     assert back == report.PainReport.from_dict(json.loads(text))
     assert back.to_dict() == json.loads(text)
     assert back.hand == "left" and back.loop.frames_sha1 == rep.loop.frames_sha1
+    assert isinstance(back.event, report.EventSummary) and back.event == rep.event
     assert back.stages == [list(s) for s in result.stages]
 
 
@@ -56,3 +57,15 @@ def test_cached_parses_each_text_once(result):
     assert a is b and a == report.PainReport.from_json(text)
     assert report.cached("") is None and report.cached("{not json") is None
     assert report.cached(json.dumps({"fps": 30})) is None
+
+
+def test_notices_lead_with_what_to_look_at(result):
+    # the left-hand sample bake: only that the left arm holds the rear of the head
+    (only,) = result.report.notices()
+    assert "cannot hold that side" in only
+    walk = read_clip("cmu/cmu_131_01_start_walk_stop.bvh")
+    as_reaction = pipeline.make_it_hurt(walk, read_clip("bandai/bandai_d2_walk_normal.bvh")).report
+    notes = as_reaction.notices()
+    assert notes[0].startswith("No hit found in the reaction clip")
+    bad = report.PainReport.from_dict(dict(result.report.to_dict(), palm_error_max=0.05 * result.report.figure_height))
+    assert any("palm misses the impact point by 8.5 cm" in n for n in bad.notices())

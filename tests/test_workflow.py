@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from conftest import SAMPLES, mocap
 from evaluated import evaluated_heads
+from recording_layout import RecordingLayout
 
 # ---------------------------------------------------------------------------------
 # helpers
@@ -306,43 +307,6 @@ def test_set_impact_from_cursor(bl):
 # the panel
 # ---------------------------------------------------------------------------------
 
-class RecordingLayout:
-    """Stand-in for a panel's ``layout`` (panels cannot draw headless): it records
-    what is drawn and checks every drawn property and operator exists."""
-
-    def __init__(self, bpy, log=None):
-        self._bpy = bpy
-        self.log = [] if log is None else log
-
-    def __setattr__(self, name, value):
-        object.__setattr__(self, name, value)
-
-    def _child(self, *a, **k):
-        return RecordingLayout(self._bpy, self.log)
-
-    row = column = box = split = column_flow = grid_flow = _child
-
-    def label(self, text="", **kw):
-        self.log.append(("label", text))
-
-    def prop(self, data, name, **kw):
-        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
-        self.log.append(("prop", name))
-
-    def prop_search(self, data, name, search_data, search_prop, **kw):
-        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
-        assert hasattr(search_data, search_prop)
-        self.log.append(("prop_search", name))
-
-    def operator(self, idname, **kw):
-        mod, op = idname.split(".")
-        getattr(getattr(self._bpy.ops, mod), op).get_rna_type()   # raises if missing
-        self.log.append(("operator", idname))
-
-    def separator(self, **kw):
-        pass
-
-
 def test_panels_register_and_draw_real_properties(bl):
     bpy = bl.bpy
     ob = _load(bl)
@@ -362,16 +326,16 @@ def test_panels_register_and_draw_real_properties(bl):
             panel.draw_settings = MethodType(cls.draw_settings, panel)
         cls.draw(panel, bpy.context)
         drawn += layout.log
-    ops = {x[1] for x in drawn if x[0] == "operator"}
+    ops = {x[2] for x in drawn if x[0] == "operator"}
     assert {"painanim.load_samples", "painanim.import_bvh", "painanim.bake_pain", "painanim.clear_pain",
             "painanim.blend_clips", "painanim.partial_blend", "painanim.build_hurt_loop",
             "painanim.set_impact_from_cursor"} <= ops
-    props_drawn = {x[1] for x in drawn if x[0] in ("prop", "prop_search")}
+    props_drawn = {x[2] for x in drawn if x[0] in ("prop", "prop_search")}
     settings = set(ob.painanim.bl_rna.properties.keys()) - {"rna_type", "name", "stages", "last_report"}
     assert settings - props_drawn == set(), "settings the panel does not show"
-    labels = " ".join(x[1] for x in drawn if x[0] == "label")
-    assert "hurt loop" in labels and "Palm to target" in labels
-    assert ("prop", "mute") in drawn and ("prop", "is_solo") in drawn
+    labels = " ".join(x[2] for x in drawn if x[0] == "label")
+    assert "hurt loop" in labels and "Palm to target" in labels and "Reacts to: " in labels
+    assert {"mute", "is_solo"} <= props_drawn
 
 
 def test_every_setting_is_described_bounded_and_defaults_match_the_core(bl):
@@ -421,10 +385,10 @@ def test_bake_shows_the_ranges_it_chose_and_locking_them_gives_the_same_bake(bl,
     ob, _ = baked
     bpy = bl.bpy
     p = ob.painanim
-    rep = p.report_dict()
+    rep = p.last_bake()
     f0 = int(round(p.reaction_action.frame_range[0]))
-    assert (p.loop_start - f0, p.loop_end - f0) == tuple(rep["loop_range"])
-    assert (p.reaction_start - f0, p.reaction_end - f0) == tuple(rep["reaction_range"])
+    assert (p.loop_start - f0, p.loop_end - f0) == tuple(rep.loop_range)
+    assert (p.reaction_start - f0, p.reaction_end - f0) == tuple(rep.reaction_range)
     stages = [(s.name, s.frame_start, s.frame_end) for s in p.stages]
     p.use_loop_range = p.use_reaction_range = p.use_walk_range = True
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}

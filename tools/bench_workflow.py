@@ -51,7 +51,7 @@ def bench_bake() -> bool:
 
     ob = _fresh_samples()
     dt, n = _bake_with_length(ob, 2400)
-    rep = ob.painanim.report_dict()["seconds"]
+    rep = ob.painanim.last_bake().seconds
     print(f"bake_pain end to end, {n:,} frames: {dt:.3f} s "
           f"(core {rep.get('total', 0):.3f} s, writing tracks {rep.get('bake_write', 0):.3f} s)")
     ob = _fresh_samples()

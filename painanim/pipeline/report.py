@@ -52,4 +52,5 @@ def build_report(ctx: Context, loop: HurtLoop, rec: Recovery, arm: Hand, figures
         stage_seconds={st[0]: (st[2] - st[1] + 1) / fps for st in stages}, frames=final.num_frames,
         full_return_frame=int(full_return), pain=_schedule(ctx), loop=_loop_summary(ctx, loop, rec),
         event=event, event_reason=rg.event_reason, loop_material=rg.loop_material, loop_note=loop.note,
-        impact_side=arm.impact_side, impact_side_reason=arm.impact_reason, **figures)
+        impact_side=arm.impact_side, impact_side_reason=arm.impact_reason, unit=final.unit,
+        figure_height=float(final.figure_height()), **figures)
