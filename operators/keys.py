@@ -16,7 +16,7 @@ import bpy
 
 import numpy as np
 
-from ..painanim import pose, quat
+from ..painanim import pose
 from ..painanim.motion import Motion, reorder_joints
 from .rig import Rig
 
@@ -130,49 +130,20 @@ def _bone_path(name: str, prop: str) -> str:
 
 
 def pose_channels(motion: Motion, rig: Rig, *, joints=None, locations=None, rotation_mode="QUATERNION"):
-    """Convert a core Motion on ``rig.skeleton`` into pose-bone channel arrays.
+    """Convert a core Motion on ``rig.skeleton`` into pose-bone curves.
 
-    Returns ``(curves, columns, groups)`` ready for :func:`write_curves`: quaternion
-    (or Euler, see ``rotation_mode``) curves for ``joints`` (default all) and location
-    curves for ``locations`` (default the joints with position channels or whose
-    translation moves).
-    ``rotation_mode`` is one Blender rotation mode for all joints or a list of one
-    per joint ("QUATERNION", "AXIS_ANGLE" or an Euler mode such as "ZXY").
+    Returns ``(curves, columns, groups)`` ready for :func:`write_curves`: rotation
+    curves for ``joints`` (default all) and location curves for ``locations`` (default
+    the joints with position channels or whose translation moves), the values from
+    :func:`painanim.pose.motion_channels`.  ``rotation_mode`` is one Blender rotation
+    mode for all joints or a list of one per joint ("QUATERNION", "AXIS_ANGLE" or an
+    Euler mode such as "ZXY").
     """
     skel = rig.skeleton
-    J = len(skel)
-    joints = range(J) if joints is None else joints
-    if locations is None:
-        # Joints with position channels, and any whose translation leaves its rest
-        # offset (e.g. Bandai's Hips below a still joint_Root, on a rig from Blender).
-        moved = np.abs(motion.translations - skel.offsets[None]).max(axis=(0, 2)) > 1e-9
-        locations = [j for j in range(J) if skel.position_channels[j] or moved[j]]
-    joints = list(joints)
-    B = rig.rest_q
-    Binv = quat.conjugate(B)
-    # Only the joints written: a layer of two arm bones converts two bones.
-    basis = quat.sandwich(Binv[None, joints], motion.rotations[:, joints])
-    loc_values = [(j, quat.rotate(Binv[j], motion.translations[:, j] - skel.offsets[j])) for j in locations]
-    modes = [rotation_mode] * J if isinstance(rotation_mode, str) else list(rotation_mode)
-    values_of = {}
-    for mode in dict.fromkeys(modes[j] for j in joints):
-        ks = [k for k, j in enumerate(joints) if modes[j] == mode]
-        q = basis[:, ks]
-        if mode == "QUATERNION":
-            # Continuous tracks (no sign flips between frames), so interpolating
-            # between keys never takes the long way round.
-            vals = _continuous(q)
-        elif mode == "AXIS_ANGLE":
-            ang = quat.angle(q)
-            axis = q[..., 1:] * np.sign(q[..., :1])
-            n = np.linalg.norm(axis, axis=-1, keepdims=True)
-            axis = np.where(n > 1e-12, axis / np.maximum(n, 1e-12), [0.0, 1.0, 0.0])
-            vals = np.concatenate((ang[..., None], axis), axis=-1)
-        else:
-            vals = euler_xyz(q, mode)
-        for col, k in enumerate(ks):
-            values_of[k] = vals[:, col]
-    return pose_curves(skel.names, loc_values, [(j, values_of[k]) for k, j in enumerate(joints)], modes)
+    modes = [rotation_mode] * len(skel) if isinstance(rotation_mode, str) else list(rotation_mode)
+    loc_values, rot_values = pose.motion_channels(motion, skel, rig.rest_q, modes, joints=joints,
+                                                  locations=locations)
+    return pose_curves(skel.names, loc_values, rot_values, modes)
 
 
 _ROTATION_PROP = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
@@ -199,23 +170,6 @@ def pose_curves(names, locations, rotations, modes):
             cols.append(vals[:, i])
             groups.append(names[j])
     return curves, cols, groups
-
-
-def _continuous(q: np.ndarray) -> np.ndarray:
-    """Flip quaternion signs along frames so consecutive keys are on the same hemisphere."""
-    return pose.continuous_quat(np.array(q, dtype=float))
-
-
-def euler_xyz(q: np.ndarray, mode: str) -> np.ndarray:
-    """Blender ``rotation_euler`` values ``(F, ..., 3)`` for rotation mode ``mode``, continuous.
-
-    Blender's mode "ABC" applies A first, i.e. ``R = R_C R_B R_A``.  Of the two Euler
-    solutions each frame takes the one nearer the previous frame (as Blender's
-    ``to_euler(mode, compat)`` does) and angles are unwrapped, so keys interpolate
-    without flips (:func:`painanim.pose.euler_from_quat`, in float64).
-    """
-    q = np.asarray(q, dtype=float)
-    return pose.euler_from_quat(q[..., 0], q[..., 1], q[..., 2], q[..., 3], mode)
 
 
 def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start: int = 1,

@@ -11,7 +11,7 @@ import bpy
 
 import numpy as np
 
-from ..painanim import quat
+from ..painanim import pose
 from ..painanim.motion import Motion
 from .keys import channelbag_for
 from .rig import Rig, rig_from_armature
@@ -35,33 +35,58 @@ def animates_bones(action, bone_names) -> bool:
 def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None, fps=None) -> Motion:
     """Read an armature's animation (an action and slot) back into a core Motion.
 
-    Defaults to the object's active action and slot.  Samples every integer frame in
-    ``frame_range`` (default the action's keyed range); curves keyed once per frame
-    are read directly, anything else is evaluated.  Constraints, drivers and the NLA
-    are not applied: this is the action's own data.
+    Defaults to the object's active action and slot (ValueError if it has none).
+    Samples every integer frame in ``frame_range`` (default the action's keyed range);
+    curves keyed once per frame are read directly, anything else is evaluated.
+    Constraints, drivers and the NLA are not applied: this is the action's own data.
+    ``fps`` defaults to the scene's.  Nothing in the scene changes.
     """
     rig = rig or rig_from_armature(ob)
-    ad = ob.animation_data
+    action, slot = _action_and_slot(ob, action, slot)
+    cb = channelbag_for(action, slot) if slot is not None else None
+    if frame_range is None:
+        lo, hi = action.frame_range
+        frame_range = (int(round(lo)), int(round(hi)))
+    f0, f1 = frame_range
+    frames = np.arange(f0, f1 + 1, dtype=float)
+    skel = rig.skeleton
+    quats, loc, has_loc, euler, axis_angle = _bone_channels(list(cb.fcurves) if cb is not None else [], skel.names,
+                                                            frames)
+    pbs = ob.pose.bones
+    eulers = {j: (e, pbs[skel.names[j]].rotation_mode) for j, e in euler.items()}
+    translations, rotations = pose.motion_from_channels(skel, rig.rest_q, quats, loc, has_loc, eulers, axis_angle)
+    if fps is None:
+        fps = scene_fps(bpy.context.scene)
+    return Motion(skel, translations, rotations, fps=fps, up=rig.up, unit=rig.unit, forward="-Y",
+                  name=action.name)
+
+
+def _action_and_slot(ob, action, slot):
+    """``(action, slot)`` to read: the object's active ones when ``action`` is None, and
+    the action's first slot (or None) when no slot is given."""
     if action is None:
+        ad = ob.animation_data
         if ad is None or ad.action is None:
             raise ValueError(f"{ob.name!r} has no active action")
         action = ad.action
         slot = ad.action_slot if slot is None else slot
     if slot is None:
         slot = action.slots[0] if len(action.slots) else None
-    cb = channelbag_for(action, slot) if slot is not None else None
-    fcurves = list(cb.fcurves) if cb is not None else []
-    if frame_range is None:
-        lo, hi = action.frame_range
-        frame_range = (int(round(lo)), int(round(hi)))
-    f0, f1 = frame_range
-    frames = np.arange(f0, f1 + 1, dtype=float)
-    F = len(frames)
-    skel = rig.skeleton
-    J = len(skel)
-    index = {n: j for j, n in enumerate(skel.names)}
-    quat_basis = np.zeros((F, J, 4))
-    quat_basis[..., 0] = 1.0
+    return action, slot
+
+
+def _bone_channels(fcurves, names, frames: np.ndarray) -> tuple:
+    """The pose-bone channels ``fcurves`` key for the bones ``names``, at ``frames``.
+
+    Returns ``(quaternions (F, J, 4), locations (F, J, 3), has_location (J,), eulers,
+    axis_angles)`` as :func:`painanim.pose.motion_from_channels` takes them (identity
+    and zero where nothing is keyed; ``eulers``/``axis_angles`` map a joint to its
+    ``(F, 3)``/``(F, 4)`` values).  Curves of other bones or properties are ignored.
+    """
+    F, J = len(frames), len(names)
+    index = {n: j for j, n in enumerate(names)}
+    quats = np.zeros((F, J, 4))
+    quats[..., 0] = 1.0
     euler = {}
     axis_angle = {}
     loc = np.zeros((F, J, 3))
@@ -77,7 +102,7 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
             continue
         vals = _sample_curve(fc, frames)
         if prop == "rotation_quaternion":
-            quat_basis[:, j, fc.array_index] = vals
+            quats[:, j, fc.array_index] = vals
         elif prop == "rotation_euler":
             euler.setdefault(j, np.zeros((F, 3)))[:, fc.array_index] = vals
         elif prop == "rotation_axis_angle":
@@ -85,27 +110,12 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
         elif prop == "location":
             loc[:, j, fc.array_index] = vals
             has_loc[j] = True
-    pbs = ob.pose.bones
-    for j, e in euler.items():
-        mode = pbs[skel.names[j]].rotation_mode
-        if mode in ("QUATERNION", "AXIS_ANGLE"):
-            mode = "XYZ"
-        order = mode[::-1]
-        quat_basis[:, j] = quat.from_euler(e[:, ["XYZ".index(a) for a in order]], order)
-    for j, aa in axis_angle.items():
-        quat_basis[:, j] = quat.from_axis_angle(aa[:, 1:], aa[:, 0])
-    quat_basis = quat.normalize(quat_basis)
-    B = rig.rest_q
-    rotations = quat.sandwich(B[None], quat_basis)
-    translations = np.broadcast_to(skel.offsets, (F, J, 3)).copy()
-    translations[:, has_loc] += quat.rotate(B[None, has_loc], loc[:, has_loc])
-    if fps is None:
-        fps = scene_fps(bpy.context.scene)
-    return Motion(skel, translations, quat.normalize(rotations), fps=fps, up=rig.up, unit=rig.unit,
-                  forward="-Y", name=action.name)
+    return quats, loc, has_loc, euler, axis_angle
 
 
 def _sample_curve(fc, frames: np.ndarray) -> np.ndarray:
+    """F-curve ``fc``'s values at ``frames``: its keys' own values when it has a key on
+    each of them (and no modifier that changes them), else ``fc.evaluate`` per frame."""
     kp = fc.keyframe_points
     n = len(kp)
     if n == 0:

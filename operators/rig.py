@@ -3,7 +3,8 @@
 A :class:`Rig` is what the rest of ``operators/`` needs to convert poses between a core
 Motion (all-identity rest, see ``painanim.__init__``) and pose-bone channels: the
 Skeleton in armature space and each bone's rest orientation ``B`` (from
-``bone.matrix_local``).  Nothing here writes animation.
+``bone.matrix_local``).  The array work is the core's (:mod:`painanim.armature`); this
+module reads and makes the Blender data.  Nothing here writes animation.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import bpy
 
 import numpy as np
 
-from ..painanim import quat
+from ..painanim import armature
 from ..painanim.motion import Motion, Skeleton, reorder_joints
 
 
@@ -75,43 +76,15 @@ def rig_from_armature(ob, *, single_root=True) -> Rig:
     index = {nm: i for i, nm in enumerate(names)}
     mats = np.empty(n * 16, dtype=np.float32)
     bones.foreach_get("matrix_local", mats)
-    mats = mats.astype(float).reshape(n, 4, 4).transpose(0, 2, 1)
-    # Parents before children: Blender lists bones depth-first from the roots, but do
-    # not rely on it; order by depth when needed.
-    parents = np.array([index[b.parent.name] if b.parent else -1 for b in bones], dtype=np.int64)
-    if np.any(parents[1:] >= np.arange(1, n)) or (n and parents[0] != -1):
-        order = _topological(parents)
-        names = [names[i] for i in order]
-        mats = mats[order]
-        remap = np.empty(n, dtype=np.int64)
-        remap[order] = np.arange(n)
-        parents = np.array([remap[parents[i]] if parents[i] >= 0 else -1 for i in order], dtype=np.int64)
-    roots = np.nonzero(parents < 0)[0]
-    if len(roots) > 1 and single_root:
-        raise ValueError(f"armature {ob.name!r} has {len(roots)} root bones; PainAnim needs one root")
-    heads = mats[:, :3, 3]
-    offsets = heads.copy()
-    child = parents >= 0
-    offsets[child] = heads[child] - heads[parents[child]]
-    tails = np.array([bones[nm].tail_local for nm in names], dtype=float)
-    end_sites = np.full((n, 3), np.nan)
-    has_child = np.zeros(n, dtype=bool)
-    has_child[parents[parents >= 0]] = True
-    end_sites[~has_child] = tails[~has_child] - heads[~has_child]
-    skel = Skeleton(names, parents, offsets, end_sites, ["YXZ"] * n, parents < 0)
-    rest_q = quat.from_matrix(mats[:, :3, :3])
+    tails = np.empty(n * 3, dtype=np.float32)
+    bones.foreach_get("tail_local", tails)
+    parents = [index[b.parent.name] if b.parent else -1 for b in bones]
+    skel, rest_q = armature.skeleton_from_bones(names, parents, mats.astype(float).reshape(n, 4, 4).transpose(0, 2, 1),
+                                                tails.astype(float).reshape(n, 3))
+    roots = int(np.count_nonzero(skel.parents < 0))
+    if roots > 1 and single_root:
+        raise ValueError(f"armature {ob.name!r} has {roots} root bones; PainAnim needs one root")
     return Rig(skel, rest_q)
-
-
-def _topological(parents: np.ndarray) -> np.ndarray:
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for i in range(len(parents)):
-        j, d = i, 0
-        while parents[j] >= 0:
-            j = parents[j]
-            d += 1
-        depth[i] = d
-    return np.argsort(depth, kind="stable")
 
 
 def build_armature(context, skeleton: Skeleton, name: str, *, collection=None, report=print):
@@ -121,33 +94,9 @@ def build_armature(context, skeleton: Skeleton, name: str, *, collection=None, r
     child's head, the mean of several children, the End Site, or a short stub), so the
     rig looks the same as one ``import_anim.bvh`` makes.  Returns ``(object, Rig)``.
     """
-    heads = skeleton.rest_positions()
+    heads, tails = armature.bone_ends(skeleton)
     J = len(skeleton)
     parents = skeleton.parents
-    tails = np.empty_like(heads)
-    children = [[] for _ in range(J)]
-    for j in range(1, J):
-        if parents[j] >= 0:
-            children[parents[j]].append(j)
-    lengths = []
-    for j in range(J):
-        if not np.isnan(skeleton.end_sites[j]).any():
-            tails[j] = heads[j] + skeleton.end_sites[j]
-        elif len(children[j]) == 1:
-            tails[j] = heads[children[j][0]]
-        elif children[j]:
-            tails[j] = heads[children[j]].mean(axis=0)
-        else:
-            tails[j] = heads[j]
-        length = np.linalg.norm(tails[j] - heads[j])
-        if length > 1e-9:
-            lengths.append(length)
-    avg = float(np.mean(lengths)) if lengths else 0.1
-    for j in range(J):
-        if np.linalg.norm(tails[j] - heads[j]) < 0.001 * max(avg, 1e-9) or np.linalg.norm(tails[j] - heads[j]) < 1e-6:
-            # Zero-length bones (CMU's hip connectors) get a stub along +Z, a short
-            # fraction of the average bone, so they are visible and have a frame.
-            tails[j] = heads[j] + np.array([0.0, 0.0, 0.25 * avg])
 
     arm = bpy.data.armatures.new(name)
     ob = bpy.data.objects.new(name, arm)

@@ -31,5 +31,5 @@ Mutation
     docstring says so.
 """
 
-__all__ = ["bvh", "quat", "motion", "space", "pose", "resample", "curves", "anatomy", "blend", "ik", "reach",
-           "motiongraph", "roles", "events", "retarget", "settings", "pipeline", "report"]
+__all__ = ["bvh", "quat", "motion", "space", "armature", "pose", "resample", "curves", "anatomy", "blend", "ik",
+           "reach", "motiongraph", "roles", "events", "retarget", "settings", "pipeline", "report"]

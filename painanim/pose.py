@@ -1,8 +1,13 @@
-"""BVH channel values straight to the pose-bone channels of an armature built from them.
+"""Pose-bone channel values: from BVH channels (the importer's path) and from a Motion, both ways.
 
-The importer's path for a new armature: no quaternion Motion in between.  For joint
-``j`` with file rotation ``R_j`` (its Euler channels in the file's order), the bone's
-pose rotation is the file rotation seen from the bone's rest frame,
+:func:`motion_channels` and :func:`motion_from_channels` are the general route, a core
+Motion to an armature's pose-bone channels and back (float64): the bone's rotation is
+``B^-1 q B`` and its location ``B^-1 (t - offset)``, ``B`` its armature-space rest
+orientation, which is what Blender's own BVH importer does.
+
+:func:`bone_channels` is the importer's path for a new armature: no quaternion Motion
+in between.  For joint ``j`` with file rotation ``R_j`` (its Euler channels in the file's
+order), the bone's pose rotation is the file rotation seen from the bone's rest frame,
 
     basis_j = B_j^-1 (C R_j C^-1) B_j,
 
@@ -112,7 +117,7 @@ def euler_from_quat(w, x, y, z, mode: str) -> np.ndarray:
     """Blender ``rotation_euler`` values ``(F, G, 3)`` (X, Y, Z) for rotation mode ``mode``.
 
     ``w, x, y, z (F, ...)`` unit quaternions, frames along axis 0, any float dtype
-    (float32 for the importer, float64 for the general route in operators.keys).  Blender's mode "ABC"
+    (float32 for the importer, float64 for the general route, :func:`motion_channels`).  Blender's mode "ABC"
     means ``R = R_C R_B R_A``.  Continuous along frames: of the two Euler solutions each
     frame takes the one nearer the previous frame (as Blender's ``to_euler(mode,
     compat)``), and angles are unwrapped by whole turns.  Same formulas as
@@ -216,3 +221,87 @@ def _compat_sequence(ang, alt):
     use_alt = np.concatenate((first[None], switch < stay), axis=0)
     use_alt = np.cumsum(use_alt, axis=0) % 2 == 1
     return _unwrap(np.where(use_alt[..., None], alt, ang))
+
+
+# ------------------------------------------------------------------------------------
+# The general route: a core Motion to pose-bone channels and back
+# ------------------------------------------------------------------------------------
+
+def motion_channels(motion, skeleton, rest_q, modes, *, joints=None, locations=None) -> tuple:
+    """Pose-bone channel values of ``motion`` on an armature (float64).
+
+    ``motion`` has the armature's joints in the armature's order; ``skeleton`` is the
+    armature's own (its rest offsets, which may differ from the motion's by rounding,
+    and its position channels), ``rest_q (J, 4)`` the bones' armature-space rest
+    orientations ``B``, ``modes`` one Blender rotation mode per joint ("QUATERNION",
+    "AXIS_ANGLE" or an Euler mode such as "ZXY").  ``joints``: the joints whose
+    rotations are wanted (default all); ``locations``: those whose location is wanted
+    (default the joints with position channels and any whose translation leaves its
+    rest offset, e.g. Bandai's Hips below a still joint_Root).
+
+    The bone's rotation is ``B^-1 q B`` and its location ``B^-1 (t - offset)``.
+    Quaternions are continuous in sign along frames and Euler angles continuous (see
+    :func:`euler_from_quat`), so keys interpolate without flips; axis-angle is
+    ``(angle, x, y, z)`` with the angle in [0, pi] (axis +Y for no rotation).
+    Returns ``(locations, rotations)``, lists of ``(joint, values)`` as
+    :func:`bone_channels` does, rotations in the order of ``joints``.
+    """
+    J = len(skeleton)
+    joints = list(range(J) if joints is None else joints)
+    if locations is None:
+        moved = np.abs(motion.translations - skeleton.offsets[None]).max(axis=(0, 2)) > 1e-9
+        locations = [j for j in range(J) if skeleton.position_channels[j] or moved[j]]
+    Binv = quat.conjugate(rest_q)
+    # Only the joints written: a layer of two arm bones converts two bones.
+    basis = quat.sandwich(Binv[None, joints], motion.rotations[:, joints])
+    loc_values = [(j, quat.rotate(Binv[j], motion.translations[:, j] - skeleton.offsets[j])) for j in locations]
+    modes = list(modes)
+    values_of = {}
+    for mode in dict.fromkeys(modes[j] for j in joints):
+        ks = [k for k, j in enumerate(joints) if modes[j] == mode]
+        q = basis[:, ks]
+        if mode == "QUATERNION":
+            vals = continuous_quat(np.array(q, dtype=float))
+        elif mode == "AXIS_ANGLE":
+            ang = quat.angle(q)
+            axis = q[..., 1:] * np.sign(q[..., :1])
+            n = np.linalg.norm(axis, axis=-1, keepdims=True)
+            axis = np.where(n > 1e-12, axis / np.maximum(n, 1e-12), [0.0, 1.0, 0.0])
+            vals = np.concatenate((ang[..., None], axis), axis=-1)
+        else:
+            q = np.asarray(q, dtype=float)
+            vals = euler_from_quat(q[..., 0], q[..., 1], q[..., 2], q[..., 3], mode)
+        for col, k in enumerate(ks):
+            values_of[k] = vals[:, col]
+    return loc_values, [(j, values_of[k]) for k, j in enumerate(joints)]
+
+
+def motion_from_channels(skeleton, rest_q, quaternions, locations, has_location, eulers=None,
+                         axis_angles=None) -> tuple:
+    """Local ``(translations (F, J, 3), rotations (F, J, 4))`` of a core Motion from
+    pose-bone channel values: the inverse of :func:`motion_channels`.
+
+    ``skeleton`` is the armature's, ``rest_q (J, 4)`` its bones' rest orientations ``B``;
+    ``quaternions (F, J, 4)`` the bones' quaternion channels (identity where a bone has
+    none), ``locations (F, J, 3)`` their location channels, used where
+    ``has_location (J,)``; ``eulers`` maps a joint to ``(values (F, 3) X Y Z, mode)``
+    and ``axis_angles`` a joint to ``values (F, 4)`` (angle, x, y, z); those joints'
+    rotations come from these instead.  An Euler mode of "QUATERNION" or "AXIS_ANGLE"
+    (Euler curves on a bone in another mode) reads as "XYZ".  Rotations are
+    ``B basis B^-1``, normalized; translations ``offset + B location``.
+    """
+    basis = np.array(quaternions, dtype=float)
+    for j, (e, mode) in (eulers or {}).items():
+        if mode in ("QUATERNION", "AXIS_ANGLE"):
+            mode = "XYZ"
+        order = mode[::-1]
+        basis[:, j] = quat.from_euler(e[:, ["XYZ".index(a) for a in order]], order)
+    for j, aa in (axis_angles or {}).items():
+        basis[:, j] = quat.from_axis_angle(aa[:, 1:], aa[:, 0])
+    basis = quat.normalize(basis)
+    B = rest_q
+    rotations = quat.sandwich(B[None], basis)
+    has_location = np.asarray(has_location, dtype=bool)
+    translations = np.broadcast_to(skeleton.offsets, basis.shape[:1] + skeleton.offsets.shape).copy()
+    translations[:, has_location] += quat.rotate(B[None, has_location], locations[:, has_location])
+    return translations, quat.normalize(rotations)

@@ -1,9 +1,12 @@
-"""painanim.pose: BVH channel values straight to pose-bone channels (the importer's path).
+"""painanim.pose: BVH channel values straight to pose-bone channels (the importer's path),
+and a Motion to pose-bone channels and back (the general route).
 
-Checked against the float64 quaternion route the rest of the core uses (Channels ->
-Motion -> to_blender -> B^-1 q B per bone) on synthetic files with every rotation
-order, missing channels, position channels on a child, a spinning root and random rest
-orientations, and on every real clip; plus the Euler continuity rules on their own.
+The importer's path is checked against the float64 quaternion route the rest of the
+core uses (Channels -> Motion -> to_blender -> B^-1 q B per bone) on synthetic files
+with every rotation order, missing channels, position channels on a child, a spinning
+root and random rest orientations, and on every real clip; plus the Euler continuity
+rules on their own.  The general route reads back to the Motion it was given in every
+rotation mode, equals the importer's channels, and keeps its keys continuous.
 """
 
 from __future__ import annotations
@@ -185,3 +188,135 @@ def test_real_clips_match_the_quaternion_route(path):
         assert _nearest_choice_holds(v, modes[j])
     for j, v in locs:
         assert np.abs(v - loc[:, j]).max() < 1e-6 * max(1.0, np.abs(loc[:, j]).max())
+
+
+# ------------------------------------------------------------------------------------
+# The general route: motion_channels and motion_from_channels
+# ------------------------------------------------------------------------------------
+
+MIXED_MODES = ["QUATERNION", "AXIS_ANGLE"] + ORDERS
+
+
+def _blender_motion(F=300):
+    ch = _synthetic(F=F, seed=5)
+    rot = space.axis_conversion("-Z", "Y", "Y", "Z")
+    return ch, space.transform(ch.to_motion(), rot, 0.01), rot
+
+
+def _read_back(motion, rest_q, modes, locs, rots):
+    """motion_from_channels fed what motion_channels wrote, laid out as read-back does."""
+    F, J = motion.num_frames, len(motion.skeleton)
+    quats = np.tile([1.0, 0.0, 0.0, 0.0], (F, J, 1))
+    loc = np.zeros((F, J, 3))
+    has = np.zeros(J, dtype=bool)
+    eulers, axis_angles = {}, {}
+    for j, v in locs:
+        loc[:, j] = v
+        has[j] = True
+    for j, v in rots:
+        if modes[j] == "QUATERNION":
+            quats[:, j] = v
+        elif modes[j] == "AXIS_ANGLE":
+            axis_angles[j] = v
+        else:
+            eulers[j] = (v, modes[j])
+    return pose.motion_from_channels(motion.skeleton, rest_q, quats, loc, has, eulers, axis_angles)
+
+
+@pytest.mark.parametrize("modes", ["QUATERNION", "AXIS_ANGLE", "MIXED"] + ORDERS)
+def test_motion_channels_read_back_to_the_same_motion(modes):
+    """Every rotation mode, random rest orientations: writing a Motion's channels and
+    reading them back gives its rotations (up to sign) and translations to 1e-9, and
+    the world positions with them."""
+    ch, m, _ = _blender_motion()
+    J = len(m.skeleton)
+    rest_q = _random_rest(J, 6)
+    mode_list = [MIXED_MODES[j % len(MIXED_MODES)] for j in range(J)] if modes == "MIXED" else [modes] * J
+    before = (m.rotations.copy(), m.translations.copy(), rest_q.copy())
+    locs, rots = pose.motion_channels(m, m.skeleton, rest_q, mode_list)
+    assert np.array_equal(before[0], m.rotations) and np.array_equal(before[1], m.translations)
+    assert np.array_equal(before[2], rest_q)
+    assert [j for j, _ in locs] == [j for j in range(J) if m.skeleton.position_channels[j]]
+    t, q = _read_back(m, rest_q, mode_list, locs, rots)
+    assert np.abs(t - m.translations).max() < 1e-9
+    assert _angle_between(q, m.rotations).max() < 1e-9
+    assert np.abs(np.linalg.norm(q, axis=-1) - 1.0).max() < 1e-12
+    world = m.replace(translations=t, rotations=q).world_positions()
+    assert np.abs(world - m.world_positions()).max() < 1e-9
+
+
+def test_motion_channels_are_continuous_and_in_range():
+    """Quaternion keys keep one hemisphere, Euler keys never jump by a turn (the
+    spinning root unwraps), axis-angle angles lie in [0, pi] with unit axes."""
+    ch, m, _ = _blender_motion(F=1200)
+    J = len(m.skeleton)
+    rest_q = _random_rest(J, 7)
+    for mode in ("QUATERNION", "AXIS_ANGLE", "ZXY", "XYZ"):
+        _, rots = pose.motion_channels(m, m.skeleton, rest_q, [mode] * J)
+        for _j, v in rots:
+            assert v.dtype == np.float64 and v.shape == (m.num_frames, 4 if mode in ("QUATERNION", "AXIS_ANGLE") else 3)
+            if mode == "QUATERNION":
+                assert (np.sum(v[1:] * v[:-1], axis=-1) >= 0.0).all()
+            elif mode == "AXIS_ANGLE":
+                assert (v[:, 0] >= 0.0).all() and (v[:, 0] <= np.pi + 1e-12).all()
+                assert np.abs(np.linalg.norm(v[:, 1:], axis=-1) - 1.0).max() < 1e-9
+            else:
+                assert _nearest_choice_holds(v, mode)
+
+
+def test_motion_channels_equal_the_importers_channels():
+    """The general route (float64, from a Motion) and the importer's (float32, from
+    the file's channel values) give the same bone channels for the same clip."""
+    ch, m, rot = _blender_motion()
+    J = len(m.skeleton)
+    rest_q = _random_rest(J, 8)
+    modes = [MIXED_MODES[2 + j % 6] if j % 3 else "QUATERNION" for j in range(J)]
+    fast_locs, fast_rots = pose.bone_channels(ch, rot, 0.01, rest_q, modes)
+    locs, rots = pose.motion_channels(m, m.skeleton, rest_q, modes)
+    assert [j for j, _ in locs] == [j for j, _ in fast_locs]
+    for (_, a), (_, b) in zip(locs, fast_locs):
+        assert np.abs(a - b).max() < 1e-6 * max(1.0, np.abs(a).max())
+    for (j, a), (k, b) in zip(rots, fast_rots):
+        assert j == k
+        if modes[j] == "QUATERNION":
+            assert _angle_between(a, b.astype(float)).max() < 2e-5
+        else:
+            assert _rotation_error(a, modes[j], quat.from_euler(
+                b.astype(float)[..., ["XYZ".index(c) for c in modes[j][::-1]]], modes[j][::-1])).max() < 2e-5
+
+
+def test_motion_channels_write_the_joints_asked_for():
+    """``joints`` picks the rotations written (in that order), ``locations`` the
+    locations; by default a joint whose translation leaves its rest offset gets a
+    location even without position channels, and the armature's own offsets are the
+    reference the locations are measured from."""
+    ch, m, _ = _blender_motion(F=40)
+    J = len(m.skeleton)
+    rest_q = _random_rest(J, 9)
+    locs, rots = pose.motion_channels(m, m.skeleton, rest_q, ["QUATERNION"] * J, joints=[5, 2], locations=[])
+    assert locs == [] and [j for j, _ in rots] == [5, 2]
+    _, every = pose.motion_channels(m, m.skeleton, rest_q, ["QUATERNION"] * J)
+    assert np.array_equal(rots[0][1], every[5][1]) and np.array_equal(rots[1][1], every[2][1])
+    moved = m.translations.copy()
+    moved[:, 3] += [0.0, 0.0, 0.01]
+    locs, _ = pose.motion_channels(m.replace(translations=moved), m.skeleton, rest_q, ["XYZ"] * J)
+    assert [j for j, _ in locs] == sorted({3} | {j for j in range(J) if m.skeleton.position_channels[j]})
+    shifted = m.skeleton.copy()
+    shifted.offsets[3] += [0.0, 0.0, 0.01]
+    locs, _ = pose.motion_channels(m.replace(translations=moved), shifted, rest_q, ["XYZ"] * J, locations=[3])
+    assert np.abs(locs[0][1]).max() < 1e-12
+
+
+def test_euler_curves_on_a_quaternion_bone_read_as_xyz():
+    ch, m, _ = _blender_motion(F=20)
+    J = len(m.skeleton)
+    rest_q = _random_rest(J, 10)
+    _, rots = pose.motion_channels(m, m.skeleton, rest_q, ["XYZ"] * J)
+    quats = np.tile([1.0, 0.0, 0.0, 0.0], (20, J, 1))
+    no_loc = np.zeros(J, dtype=bool)
+    as_xyz = pose.motion_from_channels(m.skeleton, rest_q, quats, np.zeros((20, J, 3)), no_loc,
+                                       {j: (v, "XYZ") for j, v in rots})[1]
+    for mode in ("QUATERNION", "AXIS_ANGLE"):
+        got = pose.motion_from_channels(m.skeleton, rest_q, quats, np.zeros((20, J, 3)), no_loc,
+                                        {j: (v, mode) for j, v in rots})[1]
+        assert np.array_equal(got, as_xyz)
