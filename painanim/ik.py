@@ -13,7 +13,6 @@ No function here mutates its inputs.
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -162,17 +161,3 @@ def two_bone_ik(root_pos, mid_pos, end_pos, target, pole=None, hinge=None,
     mid = a + quat.rotate(q_root, ab)
     end = a + quat.rotate(q_root, c1 - a)
     return IKSolution(q_root, q_mid, mid, end, dist, norm(end - a), dmax, dist <= dmax)
-
-
-# Names the pipeline still reads as ik.<name>, which live in painanim.reach and
-# painanim.anatomy now.  The lead removes this once the pipeline imports them from there.
-_MOVED = {"reach_hand": "reach", "reach_profile": "reach", "HandReach": "reach", "impact_target": "reach",
-          "contact_positions": "reach", "palm_point": "anatomy", "arm_joints": "anatomy",
-          "default_impact_point": "anatomy"}
-
-
-def __getattr__(name):
-    if name not in _MOVED:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    # Looked up on use: painanim.reach imports this module.
-    return getattr(importlib.import_module(f"{__package__}.{_MOVED[name]}"), name)

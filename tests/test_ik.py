@@ -468,11 +468,8 @@ def test_swivel_and_path_strings_build_the_policy(clips):
                                   reach.reach_hand(m, target, prof, swivel="carry").motion.rotations)
 
 
-def test_moved_names_still_read_through_ik():
-    # The pipeline reads these as ik.<name> until it imports them from their modules.
-    for name, module in (("reach_hand", reach), ("reach_profile", reach), ("HandReach", reach),
-                         ("impact_target", reach), ("contact_positions", reach), ("palm_point", anatomy),
-                         ("arm_joints", anatomy), ("default_impact_point", anatomy)):
-        assert getattr(ik, name) is getattr(module, name)
-    with pytest.raises(AttributeError):
-        ik.hand_frame  # noqa: B018  (not moved through ik: anatomy's only)
+def test_ik_is_the_solver_only():
+    # The reach and the body knowledge live in painanim.reach and painanim.anatomy.
+    for name in ("reach_hand", "reach_profile", "HandReach", "palm_point", "arm_joints", "default_impact_point"):
+        assert not hasattr(ik, name), name
+    assert callable(ik.two_bone_ik)

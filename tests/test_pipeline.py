@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from clips import read_clip as _read
 
-from painanim import anatomy, blend, ik, pipeline, resample, retarget, space
+from painanim import anatomy, blend, pipeline, reach, resample, retarget, space
 from painanim.settings import PainSettings
 
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
@@ -92,7 +92,7 @@ def _source_ref(jumps, frames, win):
 def _arm_joints(run):
     sk = run.result.motion.skeleton
     side = run.result.report.hand
-    return set(sk.descendants(ik.arm_joints(sk, side)[0]))
+    return set(sk.descendants(anatomy.arm_joints(sk, side)[0]))
 
 
 def _match_source(run, frames, candidates, joints):
@@ -259,7 +259,7 @@ def _struck_point(m, side):
     """The automatic impact point: on the side of the head the blow came from (the rear
     when no event was found), a head radius out from a head radius up the head joint."""
     if side == "back":
-        return ik.default_impact_point(m)
+        return anatomy.default_impact_point(m)
     forward, left, up = anatomy.body_axes(m, None)   # None: the head
     r = anatomy.head_radius(m)
     return r * up + r * {"front": forward, "left": left, "right": -left}[side]
@@ -270,12 +270,12 @@ def _palm_errors(run, bone="head", point=None):
     side = run.result.report.hand
     world = m.forward_kinematics()
     point = _struck_point(m, run.result.report.impact_side) if point is None else np.asarray(point, dtype=float)
-    target = ik.impact_target(m, bone, point, world)
-    u, f, h = ik.arm_joints(m.skeleton, side)
-    palm = ik.contact_positions(m, h, ik.palm_point(m, side), world)
+    target = reach.impact_target(m, bone, point, world)
+    u, f, h = anatomy.arm_joints(m.skeleton, side)
+    palm = reach.contact_positions(m, h, anatomy.palm_point(m, side), world)
     pos = world[0]
-    reach = np.linalg.norm(pos[:, f] - pos[:, u], axis=-1) + np.linalg.norm(palm - pos[:, f], axis=-1)
-    reachable = np.linalg.norm(target - pos[:, u], axis=-1) <= 0.97 * reach
+    arm_reach = np.linalg.norm(pos[:, f] - pos[:, u], axis=-1) + np.linalg.norm(palm - pos[:, f], axis=-1)
+    reachable = np.linalg.norm(target - pos[:, u], axis=-1) <= 0.97 * arm_reach
     return np.linalg.norm(palm - target, axis=-1), reachable
 
 
@@ -555,11 +555,11 @@ def test_left_and_auto_hand(clips, runs):
     # "auto" takes the hand nearer the target when the reach starts.
     base = auto.result.base_motion
     k = auto.stage("hand_reach")[1] + 1
-    target = ik.impact_target(base, "head", ik.default_impact_point(base))[k]
+    target = reach.impact_target(base, "head", anatomy.default_impact_point(base))[k]
     dist = {}
     for sd in ("left", "right"):
-        h = ik.arm_joints(base.skeleton, sd)[2]
-        dist[sd] = np.linalg.norm(ik.contact_positions(base, h, ik.palm_point(base, sd))[k] - target)
+        h = anatomy.arm_joints(base.skeleton, sd)[2]
+        dist[sd] = np.linalg.norm(reach.contact_positions(base, h, anatomy.palm_point(base, sd))[k] - target)
     assert side == min(dist, key=dist.get)
     np.testing.assert_array_equal(auto.result.motion.rotations,
                                   (right if side == "right" else left.result).motion.rotations)

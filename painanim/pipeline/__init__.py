@@ -66,7 +66,7 @@ class PainResult:
     loop_frames  reaction frame (at the output rate) of every hurt-loop frame
     extras       ``source_frames`` ``(F, 4)`` (:meth:`SourceFrames.array`); ``walk`` and
                  ``reaction``: both clips as prepared (same skeleton, output rate,
-                 unaligned); ``loop_report``; ``reach`` (the ``ik.HandReach``)
+                 unaligned); ``loop_report``; ``reach`` (the ``reach.HandReach``)
     """
 
     motion: Motion

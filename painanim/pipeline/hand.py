@@ -1,7 +1,8 @@
 """The hand stages ``hand_reach``, ``hand_hold``, ``hand_release`` (docs/design.md §4, §9).
 
 The palm goes to the impact point after the hit, holds it through lower_return and lets
-go when the upper body returns.  ``HAND_OPTIONS`` (swivel, path) of ``ik.reach_hand`` are
+go when the upper body returns.  ``HAND_OPTIONS`` (reach policies: swivel, path) of
+``reach.reach_hand`` are
 tried in turn: the default carries the source elbow's swivel to the goal on a path about
 the shoulder, which suits a hanging arm; from a raised (guarding) arm that path can swing
 the elbow round in a frame, which the paper's straight path does not; the source elbow as
@@ -20,13 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import anatomy, ik
+from .. import anatomy
 from .. import blend as _blend
+from .. import reach as _reach
 from ..motion import Motion
+from ..reach import GoalPath, ReachPolicy, Swivel
 from ..settings import PainSettings
 from .quality import Pops, transition_list
 
-HAND_OPTIONS = (("carry", "polar"), ("carry", "linear"), ("pole", "linear"), ("pole", "polar"))
+HAND_OPTIONS = tuple(ReachPolicy(swivel=sw, path=pa) for sw, pa in (
+    (Swivel.CARRY, GoalPath.POLAR), (Swivel.CARRY, GoalPath.LINEAR), (Swivel.POLE, GoalPath.LINEAR),
+    (Swivel.POLE, GoalPath.POLAR)))
 HAND_POP_LIMIT = 1.25   # pop ratio the reach and the release aim at (POP_LIMIT with a margin)
 ARM_STEP_LIMIT = 1.5    # the arm's step over the body's nearby steps, anywhere from reach to release
 HAND_MAX_SECONDS = 1.5  # a reach or release is lengthened to at most this (or 3 t_hand)
@@ -48,8 +53,8 @@ class HandPlan:
 
 @dataclass(frozen=True)
 class Hand:
-    reach: object        # ik.HandReach
-    profile: object      # ik.ReachProfile actually used
+    reach: object        # _reach.HandReach
+    profile: object      # _reach.ReachProfile actually used
     options: dict        # swivel, path, reach/release frames, pop ratios, arm swing ratio
     bone: int            # the struck joint
     point: np.ndarray    # the impact point in its local frame
@@ -108,23 +113,23 @@ class _Search:
         self.target, self.side, self.contact, self.rolemap = target, side, contact, rolemap
         self.arc = "auto" if s.arc is None else tuple(s.arc)
         sk = base.skeleton
-        self.arm = sk.descendants(ik.arm_joints(sk, side, rolemap)[0])
+        self.arm = sk.descendants(anatomy.arm_joints(sk, side, rolemap)[0])
         self.cap = max(3 * plan.t_reach, 3 * plan.t_release, int(round(HAND_MAX_SECONDS * base.fps)))
         self.frame_reference = pops.frame_reference()
 
     def profile(self, t_in: int, t_out: int):
         p = self.plan
-        return ik.reach_profile(self.base.num_frames, p.reach_start, t_in, hold_until=p.release_at,
+        return _reach.reach_profile(self.base.num_frames, p.reach_start, t_in, hold_until=p.release_at,
                                 t_release=t_out, curve=self.s.hand_curve)
 
-    def solve(self, profile, swivel, path):
-        return ik.reach_hand(self.base, self.target, profile, self.side, arc=self.arc, contact=self.contact,
-                             rolemap=self.rolemap, swivel=swivel, path=path)
+    def solve(self, profile, policy: ReachPolicy):
+        return _reach.reach_hand(self.base, self.target, profile, self.side, arc=self.arc, contact=self.contact,
+                             rolemap=self.rolemap, policy=policy)
 
-    def pop_ratios(self, profile, motion=None, swivel=None, path=None) -> list:
+    def pop_ratios(self, profile, motion=None, policy: ReachPolicy = None) -> list:
         """Worst pop ratio of the arm's joints around the reach and around the release
         (the rest of the body is the stages' business): of ``motion``, or of the two
-        parts solved alone with ``swivel`` and ``path``."""
+        parts solved alone with ``policy``."""
         out = []
         for lo, hi, rows in self.windows.around(profile):
             if not rows:
@@ -132,9 +137,9 @@ class _Search:
                 continue
             if motion is None:
                 sl = slice(lo, hi)
-                part = ik.reach_hand(self.base.frames(lo, hi), self.target[sl], profile.weight[sl], self.side,
+                part = _reach.reach_hand(self.base.frames(lo, hi), self.target[sl], profile.weight[sl], self.side,
                                      bump=profile.bump[sl], arc=self.arc, contact=self.contact,
-                                     rolemap=self.rolemap, swivel=swivel, path=path).motion
+                                     rolemap=self.rolemap, policy=policy).motion
             else:
                 part = motion.frames(lo, hi)
             table = self.pops.table(part.world_positions()[:, self.arm], [r[:3] for r in rows], offset=lo)
@@ -159,70 +164,71 @@ class _Search:
         steps = np.linalg.norm(np.diff(arm, axis=0), axis=-1).max(axis=1)
         return float((steps / np.maximum(self.frame_reference[lo:hi - 1], 1e-300)).max())
 
-    def timing(self, swivel, path) -> tuple:
+    def timing(self, policy: ReachPolicy) -> tuple:
         """``(t_reach, t_release, pops)`` of one option: the parts solved alone,
         lengthened (up to four times) while they pop and while that helps."""
         tr, tl = self.plan.t_reach, self.plan.t_release
-        pops = self.pop_ratios(self.profile(tr, tl), swivel=swivel, path=path)
+        pops = self.pop_ratios(self.profile(tr, tl), policy=policy)
         for _ in range(4):
             if max(pops) <= HAND_POP_LIMIT:
                 break
             t_in, t_out = self.lengthen(pops, tr, tl)
             if (t_in, t_out) == (tr, tl):
                 break
-            longer = self.pop_ratios(self.profile(t_in, t_out), swivel=swivel, path=path)
+            longer = self.pop_ratios(self.profile(t_in, t_out), policy=policy)
             if max(longer) >= max(pops):
                 break  # slower does not help: the pop is not the hand's speed
             tr, tl, pops = t_in, t_out, longer
         return tr, tl, pops
 
     def best_option(self) -> tuple:
-        """``(reach, swivel, path, t_reach, t_release, profile)`` of the first option
+        """``(reach, policy, t_reach, t_release, profile)`` of the first option
         that neither pops nor swings, else of the one that fails least."""
         best = None
-        for swivel, path in HAND_OPTIONS:
-            tr, tl, pops = self.timing(swivel, path)
+        for policy in HAND_OPTIONS:
+            tr, tl, pops = self.timing(policy)
             profile = self.profile(tr, tl)
-            reach = self.solve(profile, swivel, path)
+            reach = self.solve(profile, policy)
             swing = self.swing(reach.motion, profile)
             fails = max(pops) > HAND_POP_LIMIT or swing > ARM_STEP_LIMIT
             score = (fails, max(max(pops) / HAND_POP_LIMIT, swing / ARM_STEP_LIMIT))
             if best is None or score < best[0]:
-                best = (score, reach, swivel, path, tr, tl, profile)
+                best = (score, reach, policy, tr, tl, profile)
             if not fails:
                 break
         return best[1:]
 
-    def settle_contact(self, reach, profile, swivel, path):
-        """``ik.palm_point`` measures the palm side on the motion it is given, so the palm
+    def settle_contact(self, reach, profile, policy: ReachPolicy):
+        """``anatomy.palm_point`` measures the palm side on the motion it is given, so the palm
         of the result is a little off the palm of the base (1.6 cm on the boxer): a fixed
         point of "contact = palm of the result" makes the palm anyone measures on the
         result the one that was put on the target."""
         tol = 1e-3 * self.base.figure_height()
         for _ in range(CONTACT_ROUNDS):
-            new = ik.palm_point(reach.motion, self.side, rolemap=self.rolemap)
+            new = anatomy.palm_point(reach.motion, self.side, rolemap=self.rolemap)
             if float(np.linalg.norm(new - self.contact)) <= tol:
                 break
             self.contact = new
-            reach = self.solve(profile, swivel, path)
+            reach = self.solve(profile, policy)
         return reach
 
     def run(self) -> tuple:
         """``(reach, profile, options)``."""
-        reach, swivel, path, t_reach, t_release, profile = self.best_option()
-        reach = self.settle_contact(reach, profile, swivel, path)
+        reach, policy, t_reach, t_release, profile = self.best_option()
+        reach = self.settle_contact(reach, profile, policy)
         pops = self.pop_ratios(profile, reach.motion)
         if max(pops) > HAND_POP_LIMIT:
             # The whole motion's elbow hinge differs a little from the parts': one more round.
             t_in, t_out = self.lengthen(pops, t_reach, t_release)
             if (t_in, t_out) != (t_reach, t_release):
                 longer_profile = self.profile(t_in, t_out)
-                longer = self.solve(longer_profile, swivel, path)
+                longer = self.solve(longer_profile, policy)
                 longer_pops = self.pop_ratios(longer_profile, longer.motion)
                 if max(longer_pops) < max(pops):
                     t_reach, t_release, profile, reach, pops = t_in, t_out, longer_profile, longer, longer_pops
-        options = {"swivel": swivel, "path": path, "reach_frames": t_reach, "release_frames": t_release,
-                   "pop_ratio": [float(x) for x in pops], "arm_swing_ratio": self.swing(reach.motion, profile)}
+        options = {"swivel": str(policy.swivel), "path": str(policy.path), "reach_frames": t_reach,
+                   "release_frames": t_release, "pop_ratio": [float(x) for x in pops],
+                   "arm_swing_ratio": self.swing(reach.motion, profile)}
         return reach, profile, options
 
 
@@ -240,7 +246,7 @@ def _impact(base: Motion, s: PainSettings, rolemap, struck_from: str | None) -> 
     if bone != head:
         raise ValueError(f"setting 'impact_point': needed when the impact bone ({sk.names[bone]!r}) is not the head")
     if struck_from is None:
-        point = ik.default_impact_point(base, bone, radius=s.head_radius, rolemap=rolemap)
+        point = anatomy.default_impact_point(base, bone, radius=s.head_radius, rolemap=rolemap)
         return bone, point, "back", "no event found: the rear of the head (the paper's choice)"
     r = anatomy.head_radius(base, bone, rolemap) if s.head_radius is None else float(s.head_radius)
     forward, left, up = anatomy.body_axes(base, bone, rolemap)
@@ -254,21 +260,21 @@ def _side(base: Motion, s: PainSettings, plan: HandPlan, target, world, rolemap)
     if s.hand != "auto":
         return s.hand
     F = base.num_frames
-    k = min(plan.reach_start + (1 if plan.t_reach > 1 else 0), F - 1)  # as ik.reach_hand: the first frame moved
+    k = min(plan.reach_start + (1 if plan.t_reach > 1 else 0), F - 1)  # as _reach.reach_hand: the first frame moved
     dist = {}
     for sd in ("right", "left"):
-        c = ik.palm_point(base, sd, rolemap=rolemap)
-        h = ik.arm_joints(base.skeleton, sd, rolemap)[2]
-        dist[sd] = float(np.linalg.norm(ik.contact_positions(base, h, c, world)[k] - target[k]))
+        c = anatomy.palm_point(base, sd, rolemap=rolemap)
+        h = anatomy.arm_joints(base.skeleton, sd, rolemap)[2]
+        dist[sd] = float(np.linalg.norm(_reach.contact_positions(base, h, c, world)[k] - target[k]))
     return min(dist, key=lambda sd: (dist[sd], sd != "right"))
 
 
 def _solve(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops, struck_from,
            rolemap, world) -> Hand:
     bone, point, impact_side, impact_reason = _impact(base, s, rolemap, struck_from)
-    target = ik.impact_target(base, bone, point, world)
+    target = _reach.impact_target(base, bone, point, world)
     side = _side(base, s, plan, target, world, rolemap)
-    contact = ik.palm_point(base, side, rolemap=rolemap)
+    contact = anatomy.palm_point(base, side, rolemap=rolemap)
     search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap)
     reach, profile, options = search.run()
     return Hand(reach, profile, options, bone, point, search.contact, side, impact_side, impact_reason)

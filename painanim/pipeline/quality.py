@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import ik
+from .. import anatomy
+from .. import reach as _reach
 from ..motion import Motion
 from ..settings import PainSettings
 from .hurt_loop import blend_frames
@@ -151,8 +152,8 @@ def quality_figures(final: Motion, stages, source_frames, walk: Motion, reaction
     ``worst_frame_ratio`` (at ``worst_frame``): the same rule around every frame.
     ``bone_length_error``: largest difference between a bone's length on any frame and
     its rest length (joints without position channels).  ``palm_error_max``: largest
-    distance from the palm (``ik.palm_point`` of the result) to the target
-    (``ik.impact_target``) over held frames (weight 1) where the target is within the
+    distance from the palm (``anatomy.palm_point`` of the result) to the target
+    (``_reach.impact_target``) over held frames (weight 1) where the target is within the
     arm's reach (``palm_error_contact``: the same with the contact the IK was given).
     ``loop_back_to_back_repeats``: windows of
     ``REPEAT_WINDOW_SECONDS`` of loop source frames that play twice in a row.
@@ -184,13 +185,13 @@ def quality_figures(final: Motion, stages, source_frames, walk: Motion, reaction
         out["worst_frame"] = k
 
     if reach is not None:
-        # The palm as anyone measures it on the result (ik.palm_point), and the one the
+        # The palm as anyone measures it on the result (anatomy.palm_point), and the one the
         # IK was given (they differ by the fixed point's last step, well under a mm).
-        target = ik.impact_target(final, hand_info["bone"], hand_info["point"], world)
-        palm = ik.palm_point(final, reach.side)
+        target = _reach.impact_target(final, hand_info["bone"], hand_info["point"], world)
+        palm = anatomy.palm_point(final, reach.side)
         held = (reach.weight >= 1.0) & reach.reachable
         for key, c in (("palm_error_max", palm), ("palm_error_contact", reach.contact)):
-            err = np.linalg.norm(ik.contact_positions(final, reach.joints[2], c, world) - target, axis=-1)
+            err = np.linalg.norm(_reach.contact_positions(final, reach.joints[2], c, world) - target, axis=-1)
             out[key] = float(err[held].max()) if held.any() else 0.0
         out["held_frames"] = int((reach.weight >= 1.0).sum())
         out["unreachable_held_frames"] = int(((reach.weight >= 1.0) & ~reach.reachable).sum())
