@@ -1,7 +1,7 @@
 """Aligned blends and partial blends between two motions (paper §6.1-§6.3).
 
 A blend goes from motion A at frame ``a`` to motion B at frame ``b`` over ``t_b``
-frames (``algorithms.md`` §2, §3):
+frames (``docs/design.md`` §2, §3):
 
 * **Alignment (§6.1).**  B is moved rigidly so that its root-motion joint at ``b``
   lands on A's at ``a``.  ``"ground"`` (default, Kovar et al. 2002) translates in the

@@ -2,7 +2,7 @@
 
 One table drives every transition in PainAnim: clip blends (§6.2), partial blends
 (§6.3), the hand's reach and release (§7.2) and the decaying constraints (§9).
-The formulas are those of ``algorithms.md`` §2, with ``n = t_b - 1``:
+The formulas are those of ``docs/design.md`` §2, with ``n = t_b - 1``:
 
 =============  ==========================  ==========  ==========
 curve          r_f                         r at f = 0  r at f = n
@@ -14,7 +14,7 @@ ease_in_out    (1 - cos(pi f / n)) / 2     0           1
 =============  ==========================  ==========  ==========
 
 The paper's printed ease-in ease-out formula is 0.5 at f = 0 and about 0.988 at f = n
-(see the erratum in ``algorithms.md``); the table's form is the curve its text
+(see the erratum in ``docs/design.md`` §2); the table's form is the curve its text
 describes, and is what :func:`ratio` returns.  ``t_b == 1`` is a cut (``[1.0]``).
 
 Nothing here mutates its inputs.

@@ -1,4 +1,4 @@
-"""Aligned blends and partial blends (paper §6.1-§6.3, algorithms.md §2-§3) on real clips."""
+"""Aligned blends and partial blends (paper §6.1-§6.3, docs/design.md §2-§3) on real clips."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Interpolation curves (paper §6.2, algorithms.md §2): endpoints, shape, cut, errors."""
+"""Interpolation curves (paper §6.2, docs/design.md §2): endpoints, shape, cut, errors."""
 
 import numpy as np
 import pytest

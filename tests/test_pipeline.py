@@ -1,4 +1,4 @@
-"""The whole pain timeline (paper §5, §9; issue 4 items 6 and 7) on real clips.
+"""The whole pain timeline (paper §5, §9; docs/design.md §6, §7, §9) on real clips.
 
 Every quality figure is recomputed here from ``result.motion`` and ``result.stages``
 (and from the clips, prepared here again: the walk retargeted onto the boxing skeleton,
@@ -223,7 +223,7 @@ def test_source_frames_are_what_the_motion_shows(runs, key):
     assert checked["walk"] > 0.15 * len(src) and checked["reaction"] > 0.4 * len(src)
 
 
-# -- the quality figures (issue 4 item 7), recomputed ------------------------------------------------
+# -- the quality figures (docs/design.md §7), recomputed ------------------------------------------------
 
 @pytest.mark.parametrize("key", RUN_KEYS)
 def test_no_transition_pops(runs, key):

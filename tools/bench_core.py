@@ -13,7 +13,7 @@ root).  Everything printed is measured in this run, on this machine:
      5,000 frames: the boxing clip sampled at 5,000 evenly spaced times (real motion,
      no two frames alike), every frame a node, default threshold, and a walk as long
      as the result of 1 (2,400 frames).  Target: build + walk < 3 s ("a few seconds",
-     issue 4 item 5), and the build's peak traced memory below one n x n float matrix
+     docs/design.md §5), and the build's peak traced memory below one n x n float matrix
      (so no n x n x J array either).  For scale, a 2,400-frame hurt loop on the
      boxer's real seated stretch is timed too.
   3. The n-scaling of the graph step (``build_graph``) at 1k, 2k and 5k frames, with
