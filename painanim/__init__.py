@@ -32,4 +32,4 @@ Mutation
 """
 
 __all__ = ["bvh", "quat", "motion", "space", "armature", "pose", "resample", "curves", "anatomy", "blend", "ik",
-           "reach", "motiongraph", "roles", "events", "retarget", "settings", "pipeline", "report"]
+           "reach", "motiongraph", "roles", "events", "contacts", "retarget", "settings", "pipeline", "report"]

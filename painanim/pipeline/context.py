@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from .. import resample, retarget
+from .. import contacts, resample, retarget
 from ..motion import Motion
 from ..settings import PainSettings
 from .ranges import Ranges, choose_ranges
@@ -31,6 +31,7 @@ class Context:
     reaction_source_fps: float   # the reaction clip's own rate (for the report)
     ranges: Ranges
     schedule: Schedule
+    floor_offset: float = 0.0    # how far the walk was moved up onto the reaction's floor
 
 
 class Stage(NamedTuple):
@@ -79,5 +80,10 @@ def prepare(walk: Motion, reaction: Motion, settings: PainSettings, prepared: tu
     schedule = Schedule.from_settings(settings, fps)
     ranges = choose_ranges(W, R, settings, fps, walk_source=walk, reaction_source=reaction, reaction_world=world,
                            blend=schedule.blend)
+    # One floor (docs/design.md §8): the walk, measured where it walks, moves onto the
+    # reaction's floor, so feet in stance are at one height in every stage.
+    walking = W.frames(ranges.walk_first, ranges.walk_last + 1)
+    offset = contacts.floor_height(R, world) - contacts.floor_height(walking)
+    W = contacts.lift(W, offset)
     return Context(settings=settings, fps=fps, walk=W, reaction=R, reaction_world=world,
-                   reaction_source_fps=reaction.fps, ranges=ranges, schedule=schedule)
+                   reaction_source_fps=reaction.fps, ranges=ranges, schedule=schedule, floor_offset=offset)
