@@ -28,6 +28,7 @@ from pathlib import Path
 
 import pytest
 from clips import MOCAP, REPO, SAMPLES, mocap  # noqa: F401  (test files import these from here)
+from core_alias import share_core
 
 # Must be set before bpy is first imported anywhere in this process.
 _USER_DIR = tempfile.mkdtemp(prefix="painanim_user_")
@@ -39,27 +40,6 @@ if str(REPO) not in sys.path:
 
 REPO_MODULE = "painanim_dev"
 ADDON_MODULE = f"bl_ext.{REPO_MODULE}.painanim"
-
-
-def share_core(extension_module: str) -> None:
-    """Make the extension ``extension_module`` use the core imported as ``painanim``.
-
-    Imports ``painanim`` and every module of it (subpackages included) and enters each
-    in ``sys.modules`` under ``<extension_module>.painanim...`` as well.  Call it before
-    the extension is first imported.  Raises RuntimeError if the extension's copy of the
-    core is already loaded (too late to share it).  The same as ``tools/blender_env.py``'s.
-    """
-    import importlib
-    import pkgutil
-
-    import painanim
-
-    alias = f"{extension_module}.painanim"
-    if sys.modules.get(alias, painanim) is not painanim:
-        raise RuntimeError(f"{alias} is already a separate module")
-    sys.modules[alias] = painanim
-    for info in pkgutil.walk_packages(painanim.__path__, "painanim."):
-        sys.modules[alias + info.name[len("painanim"):]] = importlib.import_module(info.name)
 
 
 def all_bvh_files():

@@ -28,33 +28,15 @@ _user_dir = tempfile.mkdtemp(prefix="painanim_user_")
 os.environ.setdefault("BLENDER_USER_RESOURCES", _user_dir)
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
+if str(REPO / "tests") not in sys.path:
+    sys.path.append(str(REPO / "tests"))   # core_alias (shared with the tests)
+from core_alias import share_core  # noqa: E402
 
 _state = {}
 
 
 def _raise(exc):
     raise exc
-
-
-def share_core(extension_module: str) -> None:
-    """Make the extension ``extension_module`` use the core imported as ``painanim``.
-
-    Imports ``painanim`` and every module of it (subpackages included) and enters each
-    in ``sys.modules`` under ``<extension_module>.painanim...`` as well.  Call it before
-    the extension is first imported.  Raises RuntimeError if the extension's copy of the
-    core is already loaded (too late to share it).
-    """
-    import importlib
-    import pkgutil
-
-    import painanim
-
-    alias = f"{extension_module}.painanim"
-    if sys.modules.get(alias, painanim) is not painanim:
-        raise RuntimeError(f"{alias} is already a separate module")
-    sys.modules[alias] = painanim
-    for info in pkgutil.walk_packages(painanim.__path__, "painanim."):
-        sys.modules[alias + info.name[len("painanim"):]] = importlib.import_module(info.name)
 
 
 def enable() -> str:
