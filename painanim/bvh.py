@@ -18,13 +18,23 @@ Blender's importer (``io_anim_bvh``) wherever the format is loose, so poses agre
   from (30 fps, not 30.00003).
 
 Anything malformed raises :class:`BvhError` naming the file, the line and what was
-expected.  ``write(motion, path)`` writes the channels the skeleton states, so
+expected, and so does a number the rest of the code could not use (docs/design.md §11):
+NaN or infinity anywhere; an OFFSET, End Site OFFSET or position channel beyond
+``MAX_COORDINATE`` (1e7 file units; the error names the column and channel); a
+``Frame Time`` outside 1e-4 .. 10 s; a file whose joints x frames would outgrow its
+text (only joints without channels can).  Reading takes time and memory linear in
+the size of the file, thousands of duplicate names included.
+
+``write(motion, path)`` writes the channels the skeleton states, so
 ``read(write(m))`` equals ``m`` within 1e-6.
 """
 
 from __future__ import annotations
 
+import array
 import decimal
+import itertools
+import math
 import os
 import re
 import sys
@@ -41,6 +51,15 @@ _AXES = "XYZ"
 # \x85 (NEL in latin-1 text), which shifted the line numbers errors report.
 _LINE_END = re.compile(r"\r\n|\r|\n")
 _LINE_END_BYTES = re.compile(rb"\r\n|\r|\n")
+
+# What the reader accepts (docs/design.md §11).  Offsets and position channels within
+# +-1e7 file units (10 km in centimetres): a world coordinate is a sum of at most one
+# such value per joint, far from overflowing even float32, and any real capture is far
+# inside.  Rotations: any finite angle.  Frame times 0.1 ms to 10 s (10000 to 0.1 fps).
+MAX_COORDINATE = 1e7
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-4, 10.0
+# Joints x frames a file may state beyond one per character of its text (see _check_size).
+MAX_JOINT_FRAMES_FREE = 2**20
 
 
 class BvhError(ValueError):
@@ -100,16 +119,31 @@ class _Lines:
         return BvhError(self.path, lineno, msg)
 
 
-def _floats(lines, tokens, lineno, count, what):
+def _number_error(lines, lineno, what, token):
+    """The BvhError for a token of ``what`` that is not a (finite) number."""
+    if not _is_float(token):
+        return lines.error(lineno, f"expected a number in {what}, found {token[:40]!r}")
+    return lines.error(lineno, f"expected finite numbers in {what}, found {token[:40]}")
+
+
+def _floats(lines, tokens, lineno, count, what, bound=None, finite=True):
+    """``count`` numbers from ``tokens`` (a list of floats), finite unless ``finite`` is
+    false; raises BvhError.  ``bound``: the largest magnitude allowed, or None.
+    """
     if len(tokens) != count:
         raise lines.error(lineno, f"expected {what} ({count} numbers), found {len(tokens)}")
     try:
         vals = [float(t) for t in tokens]
     except ValueError:
-        bad = next(t for t in tokens if not _is_float(t))
-        raise lines.error(lineno, f"expected a number in {what}, found {bad!r}") from None
-    if not all(np.isfinite(vals)):
-        raise lines.error(lineno, f"expected finite numbers in {what}, found {' '.join(tokens)}")
+        raise _number_error(lines, lineno, what, next(t for t in tokens if not _is_float(t))) from None
+    if not finite:
+        return vals
+    for v, t in zip(vals, tokens):
+        if not math.isfinite(v):
+            raise _number_error(lines, lineno, what, t)
+        if bound is not None and abs(v) > bound:
+            raise lines.error(lineno, f"expected numbers from -{bound:g} to {bound:g} file units in {what}, "
+                                      f"found {t[:40]}")
     return vals
 
 
@@ -144,7 +178,39 @@ def parse(data, *, path="<bvh>", report=None) -> Motion:
 
 
 def parse_channels(data, *, path="<bvh>", report=None) -> Channels:
-    """Parse BVH text (``str`` or ``bytes``) into :class:`Channels`."""
+    """Parse BVH text (``str`` or ``bytes``) into :class:`Channels`; see :func:`read`.
+
+    Raises :class:`BvhError`; does not mutate ``data``.  Time and memory are linear in
+    the size of the text.
+    """
+    text = _decode(data, path)
+    lines = _Lines(path, text)
+    warn_list = []
+    tokens, lineno = lines.next("HIERARCHY")
+    if tokens[0].upper() != "HIERARCHY":
+        raise lines.error(lineno, f"expected HIERARCHY, found {tokens[0][:40]!r}")
+    h = _read_hierarchy(lines)
+    declared, frames_line, fps = _read_header(lines)
+    values = _read_values(lines, h)
+    n_frames = len(values)
+    _check_size(lines, frames_line, len(h.names), n_frames, len(text))
+    if declared != n_frames:
+        msg = (f"{os.path.basename(os.fspath(path))}: header says Frames: {declared} but the file has "
+               f"{n_frames} frame lines; using {n_frames}")
+        warn_list.append(msg)
+        if report is not None:
+            report({"WARNING"}, msg)
+        else:
+            _warn_at_caller(msg)
+    skel = Skeleton(h.names, h.parents, np.asarray(h.offsets, dtype=float), np.asarray(h.end_sites, dtype=float),
+                    h.orders, h.has_pos, [[kind for _, kind in cmap] for cmap in h.chan_map])
+    stem = os.path.splitext(os.path.basename(os.fspath(path)))[0] if path else ""
+    return Channels(skel, values, fps, name=stem, warnings=warn_list)
+
+
+def _decode(data, path) -> str:
+    """The text of ``data`` (``str``, or ``bytes``: UTF-16 with a byte-order mark, UTF-8,
+    else latin-1), without a UTF-8 byte-order mark; BvhError for binary data."""
     if isinstance(data, bytes):
         if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
             # UTF-16 with a byte-order mark (some Windows tools write it).
@@ -161,38 +227,52 @@ def parse_channels(data, *, path="<bvh>", report=None) -> Channels:
             text = data.decode("latin-1")
     else:
         text = data
+        nul = text.find("\x00")
+        if nul >= 0:
+            raise BvhError(path, len(_LINE_END.split(text[:nul])), "expected text, found binary data (NUL character)")
     if text.startswith("\ufeff"):
         text = text[1:]  # a UTF-8 byte-order mark
-    lines = _Lines(path, text)
-    warn_list = []
+    return text
 
-    def warn(msg):
-        warn_list.append(msg)
-        if report is not None:
-            report({"WARNING"}, msg)
-        else:
-            _warn_at_caller(msg)
 
-    tokens, lineno = lines.next("HIERARCHY")
-    if tokens[0].upper() != "HIERARCHY":
-        raise lines.error(lineno, f"expected HIERARCHY, found {tokens[0][:40]!r}")
+class _Hierarchy:
+    """The joints read so far (lists, one entry per joint) while the hierarchy is parsed."""
 
-    names, parents, offsets, end_sites, orders, has_pos = [], [], [], [], [], []
-    chan_map = []  # per joint: list of (column, kind) kind 0..2 position axis, 3..5 rotation axis
-    column = 0
-    stack = []  # joint indices; -2 marks an End Site block
-    seen_names = set()
+    def __init__(self):
+        self.names, self.parents, self.offsets, self.end_sites = [], [], [], []
+        self.orders, self.has_pos = [], []
+        self.chan_map = []  # per joint: (column, kind), kind 0..2 position axis, 3..5 rotation axis
+        self.column = 0  # channel columns so far
+        self.stack = []  # open blocks: joint indices; -2 marks an End Site block
+        self.taken = set()  # names given so far
+        self.next_suffix = {}  # name -> the first suffix number not yet tried for it
 
+    def unique_name(self, name):
+        """``name``, or ``name.001``, ``name.002``, ... the first one not yet given (as
+        Blender's importer names duplicates), recorded as given.
+
+        Names only ever get taken, so the first free suffix of a name never goes down:
+        each call starts where the last one for that name stopped, which keeps a file
+        with n duplicates at O(n) tries (not O(n^2)).
+        """
+        taken = self.taken
+        if name in taken:
+            base, k = name, self.next_suffix.get(name, 1)
+            while (name := "%s.%03d" % (base, k)) in taken:
+                k += 1
+            self.next_suffix[base] = k + 1
+        taken.add(name)
+        return name
+
+
+def _read_hierarchy(lines) -> _Hierarchy:
+    """Read from the first ROOT to MOTION (consumed); returns the joints; raises BvhError."""
+    h = _Hierarchy()
     tokens, lineno = lines.next("ROOT")
     if tokens[0].upper() != "ROOT":
         raise lines.error(lineno, f"expected ROOT, found {tokens[0][:40]!r}")
-    pending = (tokens, lineno)
+    stack = h.stack
     while True:
-        if pending is not None:
-            tokens, lineno = pending
-            pending = None
-        else:
-            tokens, lineno = lines.next("JOINT, End Site, '}' or MOTION")
         key = tokens[0].upper()
         if key in ("ROOT", "JOINT"):
             if key == "ROOT" and stack:
@@ -201,141 +281,216 @@ def parse_channels(data, *, path="<bvh>", report=None) -> Channels:
                 raise lines.error(lineno, "expected ROOT or MOTION after the ROOT's closing '}', found JOINT")
             if stack and stack[-1] == -2:
                 raise lines.error(lineno, "expected '}' closing the End Site, found JOINT")
-            if len(tokens) < 2:
-                raise lines.error(lineno, f"expected a name after {tokens[0]}")
-            name = "_".join(tokens[1:])
-            if name in seen_names:
-                base, k = name, 1
-                while (name := "%s.%03d" % (base, k)) in seen_names:
-                    k += 1
-            seen_names.add(name)
-            t, ln = lines.next("'{'")
-            if t != ["{"]:
-                raise lines.error(ln, f"expected '{{' after {key} {name}, found {' '.join(t)[:40]!r}")
-            t, ln = lines.next("OFFSET")
-            if t[0].upper() != "OFFSET":
-                raise lines.error(ln, f"expected OFFSET for joint {name}, found {t[0][:40]!r}")
-            off = _floats(lines, t[1:], ln, 3, f"the OFFSET of {name}")
-            t, ln = lines.next("CHANNELS")
-            if t[0].upper() != "CHANNELS":
-                raise lines.error(ln, f"expected CHANNELS for joint {name}, found {t[0][:40]!r}")
-            try:
-                n_ch = int(t[1])
-            except (IndexError, ValueError):
-                raise lines.error(ln, "expected a channel count after CHANNELS") from None
-            ch_names = t[2:]
-            if n_ch != len(ch_names):
-                raise lines.error(ln, f"expected {n_ch} channel names as CHANNELS states, found {len(ch_names)}")
-            if n_ch not in (0, 3, 6):
-                raise lines.error(ln, f"expected 3 or 6 channels, found {n_ch}")
-            cmap, order, pos = [], "", False
-            for c in ch_names:
-                cl = c.lower()
-                if len(cl) == 9 and cl[0] in "xyz" and cl[1:] == "position":
-                    cmap.append((column, "xyz".index(cl[0])))
-                    pos = True
-                elif len(cl) == 9 and cl[0] in "xyz" and cl[1:] == "rotation":
-                    if cl[0].upper() in order:
-                        raise lines.error(ln, f"expected each rotation axis once, found {c} twice")
-                    cmap.append((column, 3 + "xyz".index(cl[0])))
-                    order += cl[0].upper()
-                else:
-                    raise lines.error(ln, f"expected X/Y/Z position or rotation channel names, found {c!r}")
-                column += 1
-            if order and len(order) != 3:
-                # Fill the missing axes in XYZ order; their angle is 0 on every frame.
-                order += "".join(a for a in _AXES if a not in order)
-            names.append(name)
-            parents.append(stack[-1] if stack else -1)
-            offsets.append(off)
-            end_sites.append([np.nan] * 3)
-            orders.append(order)
-            has_pos.append(pos)
-            chan_map.append(cmap)
-            stack.append(len(names) - 1)
+            _read_joint(lines, h, tokens, lineno)
         elif key == "END":
-            if len(tokens) < 2 or tokens[1].upper() != "SITE":
-                raise lines.error(lineno, f"expected 'End Site', found {' '.join(tokens)[:40]!r}")
-            if not stack or stack[-1] < 0:
-                raise lines.error(lineno, "expected an End Site inside a joint")
-            t, ln = lines.next("'{'")
-            if t != ["{"]:
-                raise lines.error(ln, f"expected '{{' after End Site, found {' '.join(t)[:40]!r}")
-            t, ln = lines.next("OFFSET")
-            if t[0].upper() != "OFFSET":
-                raise lines.error(ln, f"expected OFFSET in End Site, found {t[0][:40]!r}")
-            end_sites[stack[-1]] = _floats(lines, t[1:], ln, 3, "the End Site OFFSET")
-            stack.append(-2)
+            _read_end_site(lines, h, tokens, lineno)
         elif tokens == ["}"]:
             if not stack:
                 raise lines.error(lineno, "expected MOTION, found an extra '}'")
             stack.pop()
+            if not stack:
+                # A ROOT block closed: MOTION, or another figure's ROOT (as Blender reads them).
+                tokens, lineno = lines.next("MOTION")
+                if tokens[0].upper() == "ROOT":
+                    continue
+                if tokens[0].upper() != "MOTION":
+                    raise lines.error(lineno, f"expected ROOT or MOTION, found {tokens[0][:40]!r}")
+                return h
         elif key == "MOTION":
-            if stack:
-                raise lines.error(lineno, f"expected '}}' closing {len(stack)} open block(s) before MOTION")
-            break
+            raise lines.error(lineno, f"expected '}}' closing {len(stack)} open block(s) before MOTION")
         else:
             raise lines.error(lineno, f"expected JOINT, End Site, '}}' or MOTION, found {tokens[0][:40]!r}")
-        if not stack and names and tokens == ["}"]:
-            # A ROOT block closed: MOTION, or another figure's ROOT (as Blender reads them).
-            t, ln = lines.next("MOTION")
-            if t[0].upper() == "ROOT":
-                pending = (t, ln)
-                continue
-            if t[0].upper() != "MOTION":
-                raise lines.error(ln, f"expected ROOT or MOTION, found {t[0][:40]!r}")
-            break
+        tokens, lineno = lines.next("JOINT, End Site, '}' or MOTION")
 
-    t, ln = lines.next("'Frames:'")
+
+def _read_joint(lines, h, tokens, lineno):
+    """Read a ROOT/JOINT header, '{', OFFSET and CHANNELS into ``h`` (the block stays open)."""
+    key = tokens[0].upper()
+    if len(tokens) < 2:
+        raise lines.error(lineno, f"expected a name after {tokens[0]}")
+    name = h.unique_name("_".join(tokens[1:]))
+    t, ln = lines.next("'{'")
+    if t != ["{"]:
+        raise lines.error(ln, f"expected '{{' after {key} {name[:40]}, found {' '.join(t)[:40]!r}")
+    t, ln = lines.next("OFFSET")
+    if t[0].upper() != "OFFSET":
+        raise lines.error(ln, f"expected OFFSET for joint {name[:40]}, found {t[0][:40]!r}")
+    off = _floats(lines, t[1:], ln, 3, f"the OFFSET of {name[:40]}", MAX_COORDINATE)
+    t, ln = lines.next("CHANNELS")
+    if t[0].upper() != "CHANNELS":
+        raise lines.error(ln, f"expected CHANNELS for joint {name[:40]}, found {t[0][:40]!r}")
+    cmap, order, pos = _read_channel_names(lines, t, ln, h.column)
+    h.column += len(cmap)
+    h.names.append(name)
+    h.parents.append(h.stack[-1] if h.stack else -1)
+    h.offsets.append(off)
+    h.end_sites.append([np.nan] * 3)
+    h.orders.append(order)
+    h.has_pos.append(pos)
+    h.chan_map.append(cmap)
+    h.stack.append(len(h.names) - 1)
+
+
+def _read_channel_names(lines, t, ln, column):
+    """A CHANNELS line's ``(column map, rotation order, has position channels)``;
+    ``column`` is the first channel's column.  Raises BvhError."""
+    try:
+        n_ch = int(t[1])
+    except (IndexError, ValueError):
+        raise lines.error(ln, "expected a channel count after CHANNELS") from None
+    if n_ch not in (0, 3, 6):
+        raise lines.error(ln, f"expected 3 or 6 channels, found {t[1][:40]}")
+    ch_names = t[2:]
+    if n_ch != len(ch_names):
+        raise lines.error(ln, f"expected {n_ch} channel names as CHANNELS states, found {len(ch_names)}")
+    cmap, order, pos = [], "", False
+    for c in ch_names:
+        cl = c.lower()
+        if len(cl) == 9 and cl[0] in "xyz" and cl[1:] == "position":
+            cmap.append((column, "xyz".index(cl[0])))
+            pos = True
+        elif len(cl) == 9 and cl[0] in "xyz" and cl[1:] == "rotation":
+            if cl[0].upper() in order:
+                raise lines.error(ln, f"expected each rotation axis once, found {c} twice")
+            cmap.append((column, 3 + "xyz".index(cl[0])))
+            order += cl[0].upper()
+        else:
+            raise lines.error(ln, f"expected X/Y/Z position or rotation channel names, found {c[:40]!r}")
+        column += 1
+    if order and len(order) != 3:
+        # Fill the missing axes in XYZ order; their angle is 0 on every frame.
+        order += "".join(a for a in _AXES if a not in order)
+    return cmap, order, pos
+
+
+def _read_end_site(lines, h, tokens, lineno):
+    """Read 'End Site', '{' and its OFFSET into ``h`` (the block stays open)."""
+    stack = h.stack
+    if len(tokens) < 2 or tokens[1].upper() != "SITE":
+        raise lines.error(lineno, f"expected 'End Site', found {' '.join(tokens)[:40]!r}")
+    if not stack or stack[-1] < 0:
+        raise lines.error(lineno, "expected an End Site inside a joint")
+    t, ln = lines.next("'{'")
+    if t != ["{"]:
+        raise lines.error(ln, f"expected '{{' after End Site, found {' '.join(t)[:40]!r}")
+    t, ln = lines.next("OFFSET")
+    if t[0].upper() != "OFFSET":
+        raise lines.error(ln, f"expected OFFSET in End Site, found {t[0][:40]!r}")
+    h.end_sites[stack[-1]] = _floats(lines, t[1:], ln, 3, "the End Site OFFSET", MAX_COORDINATE)
+    stack.append(-2)
+
+
+def _read_header(lines):
+    """The 'Frames:' and 'Frame Time:' lines: ``(declared frames, Frames: line, fps)``."""
+    t, frames_line = lines.next("'Frames:'")
     if t[0].lower() != "frames:" or len(t) != 2:
-        raise lines.error(ln, f"expected 'Frames: <count>', found {' '.join(t)[:40]!r}")
+        raise lines.error(frames_line, f"expected 'Frames: <count>', found {' '.join(t)[:40]!r}")
     try:
         declared = int(t[1])
     except ValueError:
-        raise lines.error(ln, f"expected an integer frame count, found {t[1]!r}") from None
+        raise lines.error(frames_line, f"expected an integer frame count, found {t[1][:40]!r}") from None
     t, ln = lines.next("'Frame Time:'")
     if len(t) != 3 or t[0].lower() != "frame" or t[1].lower() != "time:":
         raise lines.error(ln, f"expected 'Frame Time: <seconds>', found {' '.join(t)[:40]!r}")
     frame_time = _floats(lines, t[2:], ln, 1, "the frame time")[0]
-    if not frame_time > 0:
-        raise lines.error(ln, f"expected a positive frame time, found {t[2]}")
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise lines.error(ln, f"expected a positive frame time from {MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g} "
+                              f"seconds, found {t[2][:40]}")
+    return declared, frames_line, _frame_rate(frame_time, t[2])
+
+
+def _frame_rate(frame_time, token):
+    """Frames per second for a ``frame_time`` (within the allowed range) printed as ``token``.
+
+    Frame times are printed rounded (0.0333333, 0.0083333): an integer rate whose frame
+    time rounds to the printed digits is the rate meant, not 30.00003 (which made
+    resampling to 30 fps interpolate every frame and drop the last one).
+    """
     fps = 1.0 / frame_time
-    # Frame times are printed rounded (0.0333333, 0.0083333): an integer rate whose
-    # frame time rounds to the printed digits is the rate meant, not 30.00003 (which
-    # made resampling to 30 fps interpolate every frame and drop the last one).
-    half_digit = 0.5 * 10.0 ** decimal.Decimal(t[2]).as_tuple().exponent
+    try:
+        exponent = decimal.Decimal(token).as_tuple().exponent
+    except decimal.InvalidOperation:  # a number float() reads and Decimal does not
+        return fps
+    half_digit = 0.5 * 10.0 ** exponent  # exponent <= 1 for a value in the range
     if round(fps) > 0 and half_digit < 1e-4 * frame_time and abs(1.0 / round(fps) - frame_time) <= half_digit:
         fps = float(round(fps))
+    return fps
 
-    # Motion lines: the rest of the file, blank lines skipped.
+
+def _read_values(lines, h) -> np.ndarray:
+    """The motion lines (the rest of the file, blank lines skipped) as ``(F, C)`` floats,
+    checked: finite, position channels within ``MAX_COORDINATE``.  Raises BvhError."""
     first = lines.pos
-    raw = lines.raw[first:]
-    if not any(s.strip() for s in raw):
-        raise BvhError(path, lines.nraw + 1, "expected at least one frame of motion data, found none")
+    n_rows = sum(1 for s in itertools.islice(lines.raw, first, None) if s.strip())
+    if not n_rows:
+        raise BvhError(lines.path, lines.nraw + 1, "expected at least one frame of motion data, found none")
+    column = h.column
     values = None
     if column:
         try:
             # numpy's C reader skips blank lines and checks that every line has the same
             # number of values (a total count alone lets a short line and a long one
             # cancel out).
-            values = np.loadtxt(raw, dtype=float, comments=None, ndmin=2)
+            values = np.loadtxt(itertools.islice(lines.raw, first, None), dtype=float, comments=None, ndmin=2)
         except ValueError:
             values = None
-    if values is None or values.shape[1] != column or not np.isfinite(values).all():
-        # Slow path: says which line is wrong, and reads what float() reads but numpy
-        # does not ("1_0"), as Blender's importer would.
-        values = np.array([_floats(lines, s.split(), first + i + 1, column, "one frame of channel values")
-                           for i, s in enumerate(raw) if s.strip()], dtype=float)
-    n_frames = len(values)
-    values = values.reshape(n_frames, column)
-    if declared != n_frames:
-        warn(f"{os.path.basename(os.fspath(path))}: header says Frames: {declared} but the file has "
-             f"{n_frames} frame lines; using {n_frames}")
+    if values is not None and values.shape == (n_rows, column):
+        _check_values(lines, h, values, first)
+        return values
+    # Slow path: says which line is wrong, and reads what float() reads but numpy does
+    # not ("1_0"), as Blender's importer would.  Rows are kept only once checked, so a
+    # file of short lines cannot make it allocate more than the values it holds.
+    bounds = [sys.float_info.max] * column  # any finite rotation
+    for cmap in h.chan_map:
+        for c, kind in cmap:
+            if kind < 3:
+                bounds[c] = MAX_COORDINATE
+    buf = array.array("d")
+    for i in range(first, lines.nraw):
+        tokens = lines.raw[i].split()
+        if tokens:
+            row = _floats(lines, tokens, i + 1, column, "one frame of channel values", finite=False)
+            if not all(abs(v) <= b for v, b in zip(row, bounds)):  # NaN, inf or beyond a bound
+                c = next(c for c, (v, b) in enumerate(zip(row, bounds)) if not abs(v) <= b)
+                raise _value_error(lines, h, i + 1, c, row[c])
+            buf.extend(row)
+    return np.array(buf, dtype=float).reshape(n_rows, column)
 
-    skel = Skeleton(names, parents, np.asarray(offsets, dtype=float), np.asarray(end_sites, dtype=float), orders,
-                    has_pos, [[kind for _, kind in cmap] for cmap in chan_map])
-    stem = os.path.splitext(os.path.basename(os.fspath(path)))[0] if path else ""
-    return Channels(skel, values, fps, name=stem, warnings=warn_list)
+
+def _check_values(lines, h, values, first):
+    """Raise BvhError at the first of ``values`` (the motion lines from index ``first`` of
+    ``lines.raw``) that is not finite or is a position beyond ``MAX_COORDINATE``."""
+    pos_cols = [c for cmap in h.chan_map for c, kind in cmap if kind < 3]
+    bad = ~np.isfinite(values)
+    if pos_cols:
+        bad[:, pos_cols] |= np.abs(values[:, pos_cols]) > MAX_COORDINATE
+    if not bad.any():
+        return
+    row, col = divmod(int(np.argmax(bad)), values.shape[1])
+    nonblank = itertools.accumulate(bool(s.strip()) for s in itertools.islice(lines.raw, first, None))
+    lineno = next(first + i + 1 for i, n in enumerate(nonblank) if n > row)
+    raise _value_error(lines, h, lineno, col, values[row, col])
+
+
+def _value_error(lines, h, lineno, col, value):
+    """The BvhError for channel value ``value`` in column ``col`` (0-based) at ``lineno``."""
+    joint = next(j for j, cmap in enumerate(h.chan_map) if cmap and cmap[-1][0] >= col)
+    kind = next(k for c, k in h.chan_map[joint] if c == col)
+    where = f"column {col + 1} ({h.names[joint][:40]} {_AXES[kind % 3]}{'position' if kind < 3 else 'rotation'})"
+    if not math.isfinite(value):
+        return lines.error(lineno, f"expected finite numbers in one frame of channel values, found {value} in {where}")
+    return lines.error(lineno, f"expected positions from -{MAX_COORDINATE:g} to {MAX_COORDINATE:g} file units, "
+                               f"found {value:g} in {where}")
+
+
+def _check_size(lines, frames_line, n_joints, n_frames, size):
+    """Refuse a file whose motion (joints x frames) would outgrow its text: only joints
+    without channels can do that (a joint with channels spends at least 6 characters of
+    text per frame), so this bounds the memory :meth:`Channels.to_motion` takes."""
+    limit = size + MAX_JOINT_FRAMES_FREE
+    if n_joints * n_frames > limit:
+        raise lines.error(frames_line, f"expected at most {limit} joints x frames for a file of {size} characters, "
+                                       f"found {n_joints} joints x {n_frames} frames")
 
 
 @dataclass(eq=False)
