@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import array
 import decimal
-import itertools
 import math
 import os
 import re
@@ -86,34 +85,50 @@ def _warn_at_caller(msg):
 
 
 class _Lines:
-    """The file's non-blank lines as token lists, with their 1-based line numbers."""
+    """The file's lines, one at a time (never all of them as a list): the tokens of the
+    next non-blank line with its 1-based number, or the rest of the file."""
 
     def __init__(self, path, text):
         self.path = path
         # Only CR, LF and CRLF end a line (str.splitlines also splits at form feeds and
-        # \x85); plain LF files take the fast path.
-        self.raw = text.split("\n") if "\r" not in text else _LINE_END.split(text)
-        if self.raw and self.raw[-1] == "":
-            self.raw.pop()  # text after the last line end, none
-        self.pos = 0  # index into self.raw
-        self.nraw = len(self.raw)
-
-    def _skip_blank(self):
-        while self.pos < self.nraw and not self.raw[self.pos].strip():
-            self.pos += 1
+        # \x85): each becomes one LF, so the line numbers stay.
+        self.text = text if "\r" not in text else _LINE_END.sub("\n", text)
+        self.offset = 0  # where the next line starts
+        self.lineno = 1  # its 1-based number; at the end, one past the last line
 
     def peek(self):
-        self._skip_blank()
-        if self.pos >= self.nraw:
-            return None, self.nraw + 1 if self.nraw else 1
-        return self.raw[self.pos].split(), self.pos + 1
+        """``(tokens, line)`` of the next non-blank line (blank ones are passed for good),
+        or ``(None, line)`` at the end of the file."""
+        text = self.text
+        while self.offset < len(text):
+            end = text.find("\n", self.offset)
+            if end < 0:
+                end = len(text)
+            tokens = text[self.offset:end].split()
+            if tokens:
+                self._after = end + 1
+                return tokens, self.lineno
+            self.offset, self.lineno = end + 1, self.lineno + 1
+        return None, self.lineno
 
     def next(self, expected):
+        """``(tokens, line)`` of the next non-blank line, consumed; BvhError at the end."""
         tokens, lineno = self.peek()
         if tokens is None:
             raise BvhError(self.path, lineno, f"expected {expected}, found the end of the file")
-        self.pos += 1
+        self.offset, self.lineno = self._after, lineno + 1
         return tokens, lineno
+
+    def rest(self):
+        """``(line number, text)`` of every line from the next one to the end, blank ones
+        included, made as they are asked for; consumes nothing."""
+        text, start, lineno = self.text, self.offset, self.lineno
+        while start < len(text):
+            end = text.find("\n", start)
+            if end < 0:
+                end = len(text)
+            yield lineno, text[start:end]
+            start, lineno = end + 1, lineno + 1
 
     def error(self, lineno, msg):
         return BvhError(self.path, lineno, msg)
@@ -420,56 +435,43 @@ def _frame_rate(frame_time, token):
 def _read_values(lines, h) -> np.ndarray:
     """The motion lines (the rest of the file, blank lines skipped) as ``(F, C)`` floats,
     checked: finite, position channels within ``MAX_COORDINATE``.  Raises BvhError."""
-    first = lines.pos
-    n_rows = sum(1 for s in itertools.islice(lines.raw, first, None) if s.strip())
-    if not n_rows:
-        raise BvhError(lines.path, lines.nraw + 1, "expected at least one frame of motion data, found none")
+    if not any(s and not s.isspace() for _, s in lines.rest()):
+        end = lines.lineno
+        for lineno, _ in lines.rest():
+            end = lineno + 1
+        raise BvhError(lines.path, end, "expected at least one frame of motion data, found none")
     column = h.column
-    values = None
     if column:
         try:
             # numpy's C reader skips blank lines and checks that every line has the same
             # number of values (a total count alone lets a short line and a long one
             # cancel out).
-            values = np.loadtxt(itertools.islice(lines.raw, first, None), dtype=float, comments=None, ndmin=2)
+            values = np.loadtxt((s for _, s in lines.rest()), dtype=float, comments=None, ndmin=2)
         except ValueError:
             values = None
-    if values is not None and values.shape == (n_rows, column):
-        _check_values(lines, h, values, first)
-        return values
-    # Slow path: says which line is wrong, and reads what float() reads but numpy does
-    # not ("1_0"), as Blender's importer would.  Rows are kept only once checked, so a
-    # file of short lines cannot make it allocate more than the values it holds.
+        if values is not None and values.shape[1] == column:
+            pos_cols = [c for cmap in h.chan_map for c, kind in cmap if kind < 3]
+            if np.isfinite(values).all() and not (np.abs(values[:, pos_cols]) > MAX_COORDINATE).any():
+                return values
+    # Slow path: says which line is wrong (the first in the file), and reads what
+    # float() reads but numpy does not ("1_0"), as Blender's importer would.  Rows are
+    # kept only once checked, so a file of short lines cannot make it allocate more
+    # than the values it holds.
     bounds = [sys.float_info.max] * column  # any finite rotation
     for cmap in h.chan_map:
         for c, kind in cmap:
             if kind < 3:
                 bounds[c] = MAX_COORDINATE
     buf = array.array("d")
-    for i in range(first, lines.nraw):
-        tokens = lines.raw[i].split()
+    for lineno, s in lines.rest():
+        tokens = s.split()
         if tokens:
-            row = _floats(lines, tokens, i + 1, column, "one frame of channel values", finite=False)
+            row = _floats(lines, tokens, lineno, column, "one frame of channel values", finite=False)
             if not all(abs(v) <= b for v, b in zip(row, bounds)):  # NaN, inf or beyond a bound
                 c = next(c for c, (v, b) in enumerate(zip(row, bounds)) if not abs(v) <= b)
-                raise _value_error(lines, h, i + 1, c, row[c])
+                raise _value_error(lines, h, lineno, c, row[c])
             buf.extend(row)
-    return np.array(buf, dtype=float).reshape(n_rows, column)
-
-
-def _check_values(lines, h, values, first):
-    """Raise BvhError at the first of ``values`` (the motion lines from index ``first`` of
-    ``lines.raw``) that is not finite or is a position beyond ``MAX_COORDINATE``."""
-    pos_cols = [c for cmap in h.chan_map for c, kind in cmap if kind < 3]
-    bad = ~np.isfinite(values)
-    if pos_cols:
-        bad[:, pos_cols] |= np.abs(values[:, pos_cols]) > MAX_COORDINATE
-    if not bad.any():
-        return
-    row, col = divmod(int(np.argmax(bad)), values.shape[1])
-    nonblank = itertools.accumulate(bool(s.strip()) for s in itertools.islice(lines.raw, first, None))
-    lineno = next(first + i + 1 for i, n in enumerate(nonblank) if n > row)
-    raise _value_error(lines, h, lineno, col, values[row, col])
+    return np.array(buf, dtype=float).reshape(-1, column)
 
 
 def _value_error(lines, h, lineno, col, value):

@@ -6,6 +6,7 @@ the file, the line and what was expected."""
 from __future__ import annotations
 
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -277,15 +278,22 @@ def _peak(text):
 HEAD = GOOD.split("MOTION")[0] + "MOTION\nFrames: 1\nFrame Time: 0.01\n"
 
 
+def test_a_real_file_takes_less_than_four_times_its_size_to_read():
+    data = (Path(__file__).resolve().parents[1] / "sample_bvh" / "reaction_boxing_hit_fall_getup.bvh").read_bytes()
+    assert len(data) > 2_000_000 and _peak(data) < 4 * len(data)
+
+
 @pytest.mark.parametrize("case", ["frames", "short_lines_after_a_frame", "blank_lines", "one_long_line",
                                   "numbers_numpy_does_not_read", "many_joints"])
 def test_memory_stays_a_small_multiple_of_the_text(case):
+    # The lines are read one at a time (a list of them cost 57 bytes a line: 20 times a
+    # file of blank lines); what stays is the text, the values and the joints.
     row = "0 0 0 0 0 0 0 0 0\n"
     text = {"frames": HEAD + row * 50_000,
             # Once made the reader allocate 500k rows x all columns (200 times the file).
-            "short_lines_after_a_frame": HEAD + row + "ab\n" * 300_000,
-            "blank_lines": HEAD + "  \n" * 300_000 + row,
+            "short_lines_after_a_frame": HEAD + row + "ab\n" * 100_000,
+            "blank_lines": HEAD + "  \n" * 100_000 + row,
             "one_long_line": HEAD + "0 " * 500_000 + "\n",
             "numbers_numpy_does_not_read": HEAD + row.replace("0", "1_0") * 10_000,
             "many_joints": flat_skeleton([f"j{k}" for k in range(5000)])}[case]
-    assert _peak(text) < 40 * len(text)
+    assert _peak(text) < 25 * len(text)
