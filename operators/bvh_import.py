@@ -229,6 +229,10 @@ def load_files(context, paths, *, report=print, **options) -> list:
     (a number out of range, too many frames, no memory) is a ValueError naming it.
     """
     paths = [os.fspath(p) for p in paths]
+    for path in paths:
+        if os.path.exists(path) and not os.path.isfile(path):
+            # A folder, a device (/dev/zero never ends) or a pipe (may never return).
+            raise ValueError(f"{path}: not a file")
     parsed = [_named_errors(path, bvh.read_channels, path, report=report) for path in paths]
     state = SceneState(context)
     made = []

@@ -194,6 +194,10 @@ def _check_inputs(args):
         raise CliError(f"--reaction: no such file {args.reaction}")
     if not Path(args.walk).exists():
         raise CliError(f"--walk: no such file or directory {args.walk}")
+    if not (Path(args.walk).is_file() or Path(args.walk).is_dir()):
+        raise CliError(f"--walk: {args.walk} is neither a file nor a folder")
+    if args.settings and Path(args.settings).exists() and not Path(args.settings).is_file():
+        raise CliError(f"--settings: {args.settings} is not a file")
     if args.onto and not Path(args.onto).is_file():
         raise CliError(f"--onto: no such file {args.onto}")
     if args.armature and not args.onto:

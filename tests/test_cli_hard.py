@@ -96,7 +96,23 @@ def test_bad_settings_files(bl, tmp_path, capfd, clips, content, message):
 def test_settings_that_is_a_folder(bl, tmp_path, capfd, clips):
     (tmp_path / "s.json").mkdir()
     _refused(bl, capfd, tmp_path, _bake(*clips, tmp_path / "o.blend", "--settings", tmp_path / "s.json"),
-             "cannot read settings")
+             "--settings: " + str(tmp_path / "s.json") + " is not a file")
+
+
+@pytest.mark.parametrize("flag", ["--walk", "--settings", "--reaction"])
+def test_devices_and_pipes_are_not_read(bl, tmp_path, capfd, clips, flag):
+    """/dev/zero never ends and a pipe without a writer never returns: refused, not read."""
+    fifo = tmp_path / "pipe.bvh"
+    os.mkfifo(fifo)
+    for special in ("/dev/zero", fifo):
+        walk, reaction, more = clips[0], clips[1], []
+        if flag == "--walk":
+            walk = special
+        elif flag == "--reaction":
+            reaction = special
+        else:
+            more = ["--settings", special]
+        _refused(bl, capfd, tmp_path, _bake(walk, reaction, tmp_path / "o.blend", *more), flag)
 
 
 def test_json_depth_ignores_brackets_in_strings(bl):

@@ -156,6 +156,17 @@ def test_onto_the_armature_with_huge_offsets(users_scene, tmp_path):
     _refused(users_scene.bpy, path, None, target="ACTIVE", fps_mode="RESAMPLE")
 
 
+def test_devices_pipes_and_folders_are_not_read(users_scene, tmp_path):
+    import os
+    from pathlib import Path
+
+    fifo = tmp_path / "pipe.bvh"
+    os.mkfifo(fifo)
+    (tmp_path / "folder.bvh").mkdir()
+    for path in (Path("/dev/zero"), fifo, tmp_path / "folder.bvh"):
+        _refused(users_scene.bpy, path, "not a file")
+
+
 def test_a_failing_file_after_a_good_one_puts_everything_back(users_scene, tmp_path):
     """Several files: the first imports (a new armature, active and selected, Object
     mode), the second is refused; the first is taken back and the user's active object,
