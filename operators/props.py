@@ -163,8 +163,10 @@ def _core_value(props, f: dataclasses.Field, frame0: dict):
         f0 = frame0[m["clip"]]
         return first - f0, last - f0
     value = getattr(props, f.name)
-    if m["kind"] == "vector":
-        return tuple(value)
+    if m["kind"] in ("number", "vector"):
+        # Blender keeps single precision: a limit such as 0.01 reads back as 0.0099999998.
+        clamp = [min(max(float(x), m["min"]), m["max"]) for x in (value if m["kind"] == "vector" else (value,))]
+        return tuple(clamp) if m["kind"] == "vector" else clamp[0]
     if m["kind"] == "text" and "blank" in m and not value:
         return f.default
     return value

@@ -10,6 +10,14 @@ in the batch command's settings); frame numbers index a clip from 0.  Defaults g
 believable result on the sample clips (the CMU walk and the boxing hit/fall/get-up clip).
 Kept apart from the pipeline so it can be listed and validated without running anything.
 
+Validation (docs/design.md §11) is this one layer: :meth:`PainSettings.validate` (and
+:meth:`PainSettings.from_dict`, for plain data) checks each field's type (a bool is not a
+number, 1.5 is not a seed), finiteness and limits from its metadata, then the fields
+together: ``theta_upper`` below ``theta_lower``, and the result's length, derived from
+the pain and the times, within ``MAX_RESULT_SECONDS`` (and ``MAX_RESULT_FRAMES`` at the
+output rate), so the pipeline is never asked for a result without bound.  It raises only
+ValueError, naming the field, the value and what is allowed.
+
 Metadata keys (see :func:`setting`): ``kind`` ("number", "integer", "choice", "text",
 "vector", "frames"), ``label``, ``description``, ``section``, and as they apply ``unit``
 ("seconds", "length", "factor", "frames"), ``min``/``max`` (inclusive, what
@@ -26,6 +34,9 @@ the Blender properties of the first and last frame, and which clip they index),
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import math
+import numbers
 from dataclasses import dataclass
 
 CURVE_ITEMS = (
@@ -61,6 +72,11 @@ MAX_LENGTH = 1.0e4           # largest point coordinate, radius or arc (motion u
 MAX_POSTURE_DISTANCE = 1.0e6  # largest posture distance (motion units summed over joints)
 MAX_FRAME = 1048574          # largest clip frame a range may name (Blender's last frame)
 MAX_SEED = 2 ** 31 - 1
+MAX_NAME = 256               # longest bone name or role
+# The result's budget: what the settings ask for beyond the reaction clip's own frames (the
+# approach, the hurt loop, the returns, the final walk; see PainSettings.result_parts).
+MAX_RESULT_SECONDS = 600.0
+MAX_RESULT_FRAMES = 36000    # at the output rate: 10 minutes at 60 fps, 5 minutes at 120 fps
 KINDS = ("number", "integer", "choice", "text", "vector", "frames")
 
 
@@ -227,47 +243,53 @@ class PainSettings:
         description="Which clip's skeleton the result uses when they differ; the other clip is retargeted")
 
     def validate(self) -> PainSettings:
-        """Raise ValueError naming the first bad field; returns self."""
-        def bad(name, msg):
-            raise ValueError(f"setting {name!r}: {msg}")
-
-        if self.hand not in HANDS:
-            bad("hand", f"must be one of {', '.join(HANDS)}")
-        for name in ("blend_curve", "hand_curve"):
-            if getattr(self, name) not in CURVE_KINDS:
-                bad(name, f"must be one of {', '.join(CURVE_KINDS)}")
-        if self.align not in ALIGN_MODES:
-            bad("align", f"must be one of {', '.join(ALIGN_MODES)}")
-        if self.skeleton not in ("reaction", "walk"):
-            bad("skeleton", "must be 'reaction' or 'walk'")
-        if not self.pain_strength > 0:
-            bad("pain_strength", "must be positive")
-        if not self.pain_decay > 0:
-            bad("pain_decay", "must be positive (seconds)")
-        if not (0 < self.theta_upper < self.theta_lower):
-            bad("theta_upper", "must satisfy 0 < theta_upper < theta_lower")
-        for name in ("approach_seconds", "blend_seconds", "return_seconds", "walk_restart_seconds",
-                     "hand_seconds", "hand_delay_seconds", "min_lower_return_seconds", "min_loop_seconds",
-                     "final_walk_seconds", "loop_blend_seconds"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v >= 0):
-                bad(name, "must be a non-negative number of seconds")
-        if self.stationary_seconds is not None and not self.stationary_seconds > 0:
-            bad("stationary_seconds", "must be positive or null")
-        if self.fps is not None and not self.fps > 0:
-            bad("fps", "must be positive or null")
-        for name in ("reaction_range", "loop_range", "walk_range"):
-            v = getattr(self, name)
-            if v is not None:
-                if len(v) != 2 or not all(isinstance(x, int) for x in v) or v[0] < 0 or v[1] <= v[0]:
-                    bad(name, "must be [first, last] frames with 0 <= first < last")
-        for name in ("impact_point", "arc"):
-            v = getattr(self, name)
-            if v is not None and len(v) != 3:
-                bad(name, "must be three numbers")
-        if int(self.loop_blend_frames) < 1:
-            bad("loop_blend_frames", "must be at least 1")
+        """Check every field against its metadata (type, finiteness, limits), then the
+        fields together (``theta_upper < theta_lower``, the result's budget, see
+        :meth:`result_seconds`).  Returns self; raises ValueError naming the first bad
+        field, its value and what is allowed, and nothing else.  Does not mutate self."""
+        for f in dataclasses.fields(self):
+            check_field(f, getattr(self, f.name))
+        if not self.theta_upper < self.theta_lower:
+            lo = _field_of(self, "theta_upper").metadata["min"]
+            raise ValueError(f"setting 'theta_upper': {_shown(self.theta_upper)} must be below theta_lower "
+                             f"({_shown(self.theta_lower)}); allowed: {lo:g} <= theta_upper < theta_lower")
+        self.check_result_budget(self.fps)
         return self
+
+    def result_parts(self) -> dict:
+        """Seconds of result each part of the timeline asks for, beyond the reaction clip's
+        own frames (the impact and the recovery, which the clip bounds), at most: ``{what:
+        seconds}``.  The fields must be in range (:func:`check_field`).  Does not mutate
+        self."""
+        t_lower, t_upper = (self.pain_decay * max(0.0, math.log(self.pain_strength / theta))
+                            for theta in (self.theta_lower, self.theta_upper))
+        loop = self.stationary_seconds if self.stationary_seconds is not None else max(self.min_loop_seconds,
+                                                                                       t_lower)
+        return {"approach_seconds + blend_seconds": self.approach_seconds + self.blend_seconds,
+                "hurt loop (stationary_seconds, or the pain to theta_lower and min_loop_seconds)": loop,
+                "lower return (the pain to theta_upper, min_lower_return_seconds)": max(
+                    self.min_lower_return_seconds, t_upper),
+                "return_seconds or hand_seconds": max(self.return_seconds, self.hand_seconds),
+                "final_walk_seconds": self.final_walk_seconds}
+
+    def result_seconds(self) -> float:
+        """The most seconds of result these settings ask for beyond the reaction clip's own
+        frames (the sum of :meth:`result_parts`)."""
+        return float(sum(self.result_parts().values()))
+
+    def check_result_budget(self, fps: float | None) -> None:
+        """Raise ValueError when the result would be longer than ``MAX_RESULT_SECONDS`` or,
+        at ``fps`` frames per second (None: not checked in frames), than
+        ``MAX_RESULT_FRAMES``; the message names the parts and their settings."""
+        parts = self.result_parts()
+        total = sum(parts.values())
+        frames = None if fps is None else math.ceil(total * fps)
+        if total <= MAX_RESULT_SECONDS and (frames is None or frames <= MAX_RESULT_FRAMES):
+            return
+        detail = " + ".join(f"{what} {secs:.4g} s" for what, secs in parts.items())
+        at = "" if fps is None else f", {frames} frames at {fps:g} fps"
+        raise ValueError(f"settings: the result would last {total:.4g} s beyond the reaction clip{at} ({detail}); "
+                         f"allowed: at most {MAX_RESULT_SECONDS:g} s and {MAX_RESULT_FRAMES} frames")
 
     @classmethod
     def field_names(cls) -> tuple:
@@ -275,18 +297,23 @@ class PainSettings:
 
     @classmethod
     def from_dict(cls, data: dict) -> PainSettings:
-        """Build from plain data (e.g. JSON); unknown keys raise ValueError naming the key."""
+        """Build and validate from plain data (e.g. JSON: lists for the tuples).  Raises
+        ValueError, and nothing else, naming an unknown key (with the nearest known one) or
+        the first bad field with its value and what is allowed.  Does not mutate ``data``."""
         if not isinstance(data, dict):
-            raise ValueError("settings must be a JSON object")
-        names = set(cls.field_names())
+            raise ValueError(f"settings must be a JSON object of settings, not a {type(data).__name__}")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
         for key in data:
-            if key not in names:
-                raise ValueError(f"unknown setting {key!r}")
+            if key not in fields:
+                near = difflib.get_close_matches(key, fields, n=1) if isinstance(key, str) else []
+                hint = f" (did you mean {near[0]!r}?)" if near else ""
+                raise ValueError(f"unknown setting {_shown(key)}{hint}; known: {', '.join(fields)}")
         clean = {}
         for key, value in data.items():
-            if key in ("impact_point", "arc", "reaction_range", "loop_range", "walk_range") and value is not None:
+            if fields[key].metadata["kind"] in ("vector", "frames") and value is not None:
                 if not isinstance(value, (list, tuple)):
-                    raise ValueError(f"setting {key!r}: must be a list")
+                    raise ValueError(f"setting {key!r}: {_shown(value)} is not a list; "
+                                     f"allowed: {allowed(fields[key])}")
                 value = tuple(value)
             clean[key] = value
         return cls(**clean).validate()
@@ -305,3 +332,92 @@ def section_fields(section: str, settings_cls=PainSettings) -> tuple:
     """The fields of ``settings_cls`` (PainSettings or a dataclass derived from it) drawn
     in ``section``, in declaration order."""
     return tuple(f for f in dataclasses.fields(settings_cls) if f.metadata.get("section") == section)
+
+
+# -- checking a value against its field's metadata (docs/design.md §11) -------------------------
+
+def _field_of(settings, name: str) -> dataclasses.Field:
+    return next(f for f in dataclasses.fields(settings) if f.name == name)
+
+
+def _shown(value) -> str:
+    """``value`` for a message: its repr, cut to 40 characters (never raises)."""
+    try:
+        text = repr(value)
+    except Exception:   # e.g. an integer too long to print
+        if isinstance(value, int):
+            return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
+        return f"a {type(value).__name__}"
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def allowed(f: dataclasses.Field) -> str:
+    """What field ``f`` accepts, in words, from its metadata."""
+    m = f.metadata
+    unit = {"seconds": " seconds", "length": " (a length)", "frames": " frames"}.get(m.get("unit"), "")
+    kind = m["kind"]
+    if kind == "number":
+        text = f"a number from {m['min']:g} to {m['max']:g}{unit}"
+    elif kind == "integer":
+        text = f"an integer from {m['min']} to {m['max']}{unit}"
+    elif kind == "choice":
+        text = "one of " + ", ".join(repr(item[0]) for item in m["items"])
+    elif kind == "text":
+        text = f"a name of 1 to {MAX_NAME} characters"
+    elif kind == "vector":
+        text = f"three numbers, each from {m['min']:g} to {m['max']:g}{unit}"
+    else:
+        text = f"[first, last], whole frames with {m['min']} <= first < last <= {m['max']}"
+    return text + (f", or null ({m['auto']})" if is_optional(f) else "")
+
+
+def _problem(f: dataclasses.Field, value) -> str | None:
+    """What is wrong with ``value`` for field ``f`` (None: nothing).  Never raises."""
+    m = f.metadata
+    kind = m["kind"]
+    if value is None:
+        return None if is_optional(f) else "null is not allowed"
+    if kind in ("number", "integer"):
+        return _number_problem(value, m["min"], m["max"], integer=kind == "integer")
+    if kind == "choice":
+        ids = [item[0] for item in m["items"]]
+        return None if isinstance(value, str) and value in ids else f"{_shown(value)} is not one of them"
+    if kind == "text":
+        ok = isinstance(value, str) and 0 < len(value) <= MAX_NAME
+        return None if ok else f"{_shown(value)} is not a name of 1 to {MAX_NAME} characters"
+    size = 3 if kind == "vector" else 2
+    if not isinstance(value, (list, tuple)) or len(value) != size:
+        return f"{_shown(value)} is not a list of {size}"
+    for x in value:
+        bad = _number_problem(x, m["min"], m["max"], integer=kind == "frames")
+        if bad:
+            return f"in {_shown(value)}, {bad}"
+    if kind == "frames" and not value[0] < value[1]:
+        return f"{_shown(value)}: the first frame is not before the last"
+    return None
+
+
+def _number_problem(value, lo, hi, *, integer: bool) -> str | None:
+    """What is wrong with ``value`` as a number (an integer if ``integer``) in
+    ``lo..hi`` (None: nothing).  Never raises."""
+    if isinstance(value, bool):
+        return f"{_shown(value)} is a true/false value, not a number"
+    if integer and not isinstance(value, numbers.Integral):
+        return f"{_shown(value)} is not a whole number"
+    if not isinstance(value, numbers.Real):
+        return f"{_shown(value)} is not a number"
+    try:
+        if not isinstance(value, numbers.Integral) and not math.isfinite(value):
+            return f"{_shown(value)} is not a finite number"
+        inside = lo <= value <= hi
+    except (TypeError, ValueError, ArithmeticError):
+        return f"{_shown(value)} cannot be compared with {lo:g} .. {hi:g}"
+    return None if inside else f"{_shown(value)} is out of range"
+
+
+def check_field(f: dataclasses.Field, value) -> None:
+    """Raise ValueError naming field ``f``, ``value`` and what is allowed when ``value``
+    does not fit ``f``'s metadata (type, finiteness, limits); nothing else is raised."""
+    bad = _problem(f, value)
+    if bad:
+        raise ValueError(f"setting {f.name!r}: {bad}; allowed: {allowed(f)}")

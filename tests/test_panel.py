@@ -127,6 +127,36 @@ def test_settings_round_trip_through_the_properties(bl):
     assert p.impact_bone == "" and not p.use_impact_point and not p.use_loop_range
 
 
+def test_every_property_at_its_limits_gives_settings_the_core_accepts(bl):
+    """Blender keeps floats in single precision (0.01 reads back as 0.0099999998): a
+    property at its limit must still be a value the core accepts."""
+    bpy = bl.bpy
+    core = bl.sub("painanim.settings")
+    props = bl.sub("operators.props")
+    p = _armature(bpy).painanim
+    rna = p.bl_rna
+    checked = 0
+    for f in dataclasses.fields(core.PainSettings):
+        m = f.metadata
+        if m["kind"] not in ("number", "vector", "integer") or "decided_by" in m:
+            continue
+        for limit in ("hard_min", "hard_max"):
+            if (f.name, limit) in (("theta_lower", "hard_min"), ("theta_upper", "hard_max")) or (
+                    limit == "hard_max" and m.get("unit") == "seconds" and m["max"] > 60):
+                continue   # below theta_upper / beyond the result's budget with the other defaults
+            value = getattr(rna.properties[f.name], limit)
+            if "auto" in m:
+                setattr(p, m["switch"][0], True)
+            setattr(p, f.name, (value,) * 3 if m["kind"] == "vector" else value)
+            s = props.to_pain_settings(p, 30.0)
+            got = getattr(s, f.name)
+            assert all(_close(x, value) for x in (got if m["kind"] == "vector" else (got,))), f.name
+            checked += 1
+            props.from_pain_settings(p, core.PainSettings())
+            setattr(p, f.name, m.get("custom", f.default))
+    assert checked > 30
+
+
 def test_a_new_field_shows_up_in_the_panel_with_no_other_edit(bl):
     bpy = bl.bpy
     core = bl.sub("painanim.settings")
