@@ -14,6 +14,7 @@ No function here mutates its inputs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -90,21 +91,43 @@ def two_bone_ik(root_pos, mid_pos, end_pos, target, pole=None, hinge=None,
     n_frames = max(len(a), len(b), len(c), len(t))
     a, b, c, t = (np.broadcast_to(x, (n_frames, 3)) for x in (a, b, c, t))
     pole = b if pole is None else np.broadcast_to(np.atleast_2d(np.asarray(pole, dtype=float)), (n_frames, 3))
+    n = _hinge_axes(a, b, c, hinge)
+    bent = _bend(a, b, c, t, n, softness, source_start)
+    q_root = _swing(a, b, t, n, pole, bent)
+    mid = a + quat.rotate(q_root, b - a)
+    end = a + quat.rotate(q_root, bent.end - a)
+    return IKSolution(q_root, bent.q_mid, mid, end, bent.dist, norm(end - a), bent.dmax, bent.dist <= bent.dmax)
 
+
+def _hinge_axes(a, b, c, hinge) -> np.ndarray:
+    """Unit hinge axes ``(F, 3)``: ``hinge`` broadcast, or the source chain's plane
+    normal (straight frames take the nearest bent frame's, a never bent chain any axis
+    normal to its upper bone)."""
+    if hinge is not None:
+        return unit(np.broadcast_to(np.atleast_2d(np.asarray(hinge, dtype=float)), (len(a), 3)))
     ab = b - a
     bc = c - b
-    l1 = norm(ab)
-    l2 = norm(bc)
-    scale = np.maximum(l1 + l2, 1e-300)
-    if hinge is None:
-        n = np.cross(ab, bc)
-        ok = norm(n) > 1e-6 * l1 * l2
-        n = fill_invalid(ok, n) if np.any(ok) else any_perpendicular(ab)
-    else:
-        n = np.broadcast_to(np.atleast_2d(np.asarray(hinge, dtype=float)), (n_frames, 3))
-    n = unit(n)
+    n = np.cross(ab, bc)
+    ok = norm(n) > 1e-6 * norm(ab) * norm(bc)
+    return unit(fill_invalid(ok, n) if np.any(ok) else any_perpendicular(ab))
 
-    # Bend: rotating W = c - b about the hinge n changes only its component normal to n.
+
+class _Bent(NamedTuple):
+    """The chain bent at its mid joint (:func:`_bend`), before the swing."""
+
+    q_mid: np.ndarray   # (F, 4) the mid joint's world turn
+    end: np.ndarray     # (F, 3) the effector after the bend
+    dist: np.ndarray    # (F,) |goal - root|
+    dmax: np.ndarray    # (F,) full reach about the hinge
+    scale: np.ndarray   # (F,) the chain's length (a floor for tolerances)
+
+
+def _bend(a, b, c, t, n, softness, source_start) -> _Bent:
+    """Bend the mid joint about ``n`` to the soft-clamped goal distance (law of cosines)."""
+    l1 = norm(b - a)
+    l2 = norm(c - b)
+    scale = np.maximum(l1 + l2, 1e-300)
+    # Rotating W = c - b about the hinge n changes only its component normal to n.
     A = a - b
     W = c - b
     an = np.sum(A * n, -1)
@@ -118,8 +141,7 @@ def two_bone_ik(root_pos, mid_pos, end_pos, target, pole=None, hinge=None,
     dmin = np.sqrt(np.maximum(base - 2.0 * ap * wp, 0.0))
     phi0 = np.arctan2(np.sum(n * np.cross(Ap, Wp), -1), np.sum(Ap * Wp, -1))
 
-    at = t - a
-    dist = norm(at)
+    dist = norm(t - a)
     d_src = norm(c - a)
     soft = float(softness) * dmax
     if source_start is None:
@@ -135,14 +157,18 @@ def two_bone_ik(root_pos, mid_pos, end_pos, target, pole=None, hinge=None,
     cos_phi1 = np.clip((base - d_eff * d_eff) / denom, -1.0, 1.0)
     phi1 = np.where(phi0 < 0.0, -1.0, 1.0) * np.arccos(cos_phi1)
     q_mid = quat.from_axis_angle(n, phi1 - phi0)
-    c1 = b + quat.rotate(q_mid, W)
+    return _Bent(q_mid, b + quat.rotate(q_mid, W), dist, dmax, scale)
 
-    # Swing and swivel: map the bent chain's (effector, elbow) frame onto the goal's.
-    x0 = unit(c1 - a)
-    u_ok = dist > 1e-9 * scale
-    u = np.where(u_ok[:, None], at / np.maximum(dist, 1e-300)[:, None], x0)
+
+def _swing(a, b, t, n, pole, bent: _Bent) -> np.ndarray:
+    """``q_root (F, 4)``: the turn about the root mapping the bent chain's (effector,
+    mid joint) frame onto the goal's, the mid joint towards ``pole``."""
+    ab = b - a
+    x0 = unit(bent.end - a)
+    u_ok = bent.dist > 1e-9 * bent.scale
+    u = np.where(u_ok[:, None], (t - a) / np.maximum(bent.dist, 1e-300)[:, None], x0)
     y0 = ab - np.sum(ab * x0, -1)[:, None] * x0
-    y0_ok = norm(y0) > 1e-12 * scale
+    y0_ok = norm(y0) > 1e-12 * bent.scale
     y0 = np.where(y0_ok[:, None], y0, np.cross(n, x0))
     y0 = unit(y0)
     pv = pole - a
@@ -157,7 +183,4 @@ def two_bone_ik(root_pos, mid_pos, end_pos, target, pole=None, hinge=None,
     v = unit(v)
     m0 = np.stack((x0, y0, np.cross(x0, y0)), axis=-1)
     m1 = np.stack((u, v, np.cross(u, v)), axis=-1)
-    q_root = quat.from_matrix(m1 @ np.swapaxes(m0, -1, -2))
-    mid = a + quat.rotate(q_root, ab)
-    end = a + quat.rotate(q_root, c1 - a)
-    return IKSolution(q_root, q_mid, mid, end, dist, norm(end - a), dmax, dist <= dmax)
+    return quat.from_matrix(m1 @ np.swapaxes(m0, -1, -2))
