@@ -518,17 +518,8 @@ def _solve_arm(motion: Motion, arm: tuple, src, goal, via, w, bump, world, polic
     return rotations, reachable
 
 
-def _legacy_policy(policy, swivel, path) -> ReachPolicy:
-    if swivel is None and path is None:
-        return ReachPolicy() if policy is None else policy
-    if policy is not None:
-        raise ValueError("give either policy or swivel/path, not both")
-    return ReachPolicy(swivel=Swivel.CARRY if swivel is None else swivel,
-                       path=GoalPath.POLAR if path is None else path)
-
-
 def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=None, arc="auto", contact=None,
-               joints=None, rolemap=None, policy: ReachPolicy = None, swivel=None, path=None) -> HandReach:
+               joints=None, rolemap=None, policy: ReachPolicy = None) -> HandReach:
     """Send one hand's palm to ``target`` with the weights of a reach profile (§4).
 
     ``target``: ``(F, 3)`` or ``(3,)`` world positions, or a callable
@@ -542,8 +533,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=Non
     the point in the hand's frame (default :func:`painanim.anatomy.palm_point`).
     ``joints``: ``(upper_arm, forearm, hand)`` to bypass the bone roles (then ``hand``
     must not be "auto").  ``policy``: a :class:`ReachPolicy` (default: carried swivel,
-    polar path, the hand's local rotation kept); ``swivel`` and ``path`` instead of a
-    policy build one with the other fields at their defaults (the pipeline passes them).
+    polar path, the hand's local rotation kept).
 
     The swivel says where the elbow goes around the shoulder-goal axis.
     ``Swivel.POLE``: in the plane through shoulder, goal and the source elbow, on its
@@ -559,7 +549,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=Non
     Frames with weight 0 and no bump are left exactly as they were.  Does not mutate
     ``motion``.
     """
-    policy = _legacy_policy(policy, swivel, path)
+    policy = ReachPolicy() if policy is None else policy
     if hand not in HANDS:
         raise ValueError(f"hand must be one of {', '.join(HANDS)}, got {hand!r}")
     skel = motion.skeleton

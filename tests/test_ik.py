@@ -449,23 +449,23 @@ def test_errors(clips):
         reach.ReachPolicy(path="curvy")
     with pytest.raises(ValueError, match="path"):
         reach.reach_path(np.zeros((1, 3)), np.ones((1, 3)), np.ones(1), np.zeros((1, 3)), np.ones((1, 3)), "curvy")
-    with pytest.raises(ValueError, match="not both"):
-        reach.reach_hand(m, np.zeros(3), prof, policy=reach.ReachPolicy(), swivel="pole")
 
 
-def test_swivel_and_path_strings_build_the_policy(clips):
+def test_policy_takes_its_values_as_strings(clips):
     m = clips["cmu"]
     prof = _profile(m)
     target = reach.impact_target(m, "head", anatomy.default_impact_point(m))
-    loose = reach.reach_hand(m, target, prof, swivel="pole", path="linear")
     policy = reach.ReachPolicy(reach.Swivel.POLE, reach.GoalPath.LINEAR)
     assert policy == reach.ReachPolicy("pole", "linear") and policy.keep_hand is reach.KeepHand.LOCAL
     typed = reach.reach_hand(m, target, prof, policy=policy)
+    loose = reach.reach_hand(m, target, prof, policy=reach.ReachPolicy(swivel="pole", path="linear"))
     np.testing.assert_array_equal(loose.motion.rotations, typed.motion.rotations)
     default = reach.reach_hand(m, target, prof)
-    assert not np.array_equal(loose.motion.rotations, default.motion.rotations)
+    assert not np.array_equal(typed.motion.rotations, default.motion.rotations)
     np.testing.assert_array_equal(default.motion.rotations,
-                                  reach.reach_hand(m, target, prof, swivel="carry").motion.rotations)
+                                  reach.reach_hand(m, target, prof, policy=reach.ReachPolicy()).motion.rotations)
+    with pytest.raises(TypeError):
+        reach.reach_hand(m, target, prof, swivel="pole")
 
 
 def test_ik_is_the_solver_only():
