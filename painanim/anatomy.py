@@ -19,14 +19,14 @@
   upright frames): what "behind the head" or "the palm side" means in a bone's frame
   on any rig.  :func:`rest_axes` are the rest pose's, right only when the rest pose is
   a real pose.
-* **Heights.**  Two rest-pose extents that agree on every rig with a moving hips and
-  a role map, but are not the same definition: :func:`figure_height` (below the
-  root-motion joint, so it needs the motion: which joint moves) sizes everything that
-  is relative to the figure; :func:`body_height` (below the lowest common ancestor of
-  pelvis, head and thighs, found by role) needs only a skeleton and sizes the head.
-  They differ where the root-motion joint is not that ancestor, e.g. a one-frame
-  Bandai clip, whose still ``joint_Root`` (far from the Hips) then counts as the root
-  motion joint.
+* **Heights.**  Two rest-pose extents, not one definition: :func:`figure_height` (below
+  the root-motion joint, so it needs the motion: which joint moves) sizes everything
+  that is relative to the figure; :func:`body_height` (below the lowest common ancestor
+  of pelvis, head and thighs, found by role) needs only a skeleton and sizes the head.
+  They agree where the root-motion joint is that ancestor (on every shared clip) and
+  differ where it is not: a clip without root motion (one frame, a held pose) under a
+  still root that sits away from the pelvis in the rest pose counts that root into
+  :func:`figure_height`.
 * **Head.**  :func:`head_radius`: ``r_head`` is ``HEAD_RADIUS_OF_HEIGHT`` (5.5 %) of
   :func:`body_height` (about 9.4 cm on a 1.7 m figure), or half the head's End Site if
   larger.  :func:`default_impact_point`: the rear surface of a head of radius
