@@ -2,7 +2,7 @@
 
     painanim bake --walk W.bvh|DIR --reaction R.bvh [--onto rig.blend [--armature NAME]]
                   [--settings s.json] --out out.blend|DIR [--report r.json] [--preview out.mp4]
-                  [--contact-sheet sheet.png] [--fps N] [--jobs N] [--overwrite]
+                  [--contact-sheet sheet.png] [--fps N] [--jobs N] [--overwrite] [--event N|auto]
 
 Without ``--onto`` a new armature is made from the reaction clip and the walk is
 retargeted onto it; with it, both clips are retargeted onto that file's armature (the
@@ -79,6 +79,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--jobs", type=int, default=0,
                    help="worker processes for a directory, 1..cores (default 0: all cores)")
     b.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
+    b.add_argument("--event", default="auto",
+                   help="which of the reaction clip's hits, pushes and falls to react to, counted from 0 "
+                        "(default: auto, the first whose recovery is in the clip; --report lists them)")
     return ap
 
 
@@ -181,6 +184,19 @@ def load_settings(path):
         raise CliError(f"settings {path}: {_one_line(exc)}") from None
 
 
+def with_event(settings, event: str):
+    """``settings`` (None: the defaults) with ``--event`` applied ("auto" changes nothing)."""
+    if event == "auto":
+        return settings
+    from ..painanim.settings import PainSettings
+
+    base = (settings or PainSettings()).to_dict()
+    try:
+        return PainSettings.from_dict(dict(base, reaction_event=int(event)))
+    except ValueError as exc:
+        raise CliError(f"--event: {_one_line(exc)}") from None
+
+
 # ------------------------------------------------------------------------------------
 # Options, inputs and outputs
 # ------------------------------------------------------------------------------------
@@ -205,6 +221,10 @@ def _check_inputs(args):
     lo, hi = FPS_RANGE
     if not lo <= args.fps <= hi:
         raise CliError(f"--fps: {args.fps} is outside {lo}..{hi} frames per second")
+    from ..painanim.settings import MAX_EVENT
+
+    if args.event != "auto" and not (args.event.isascii() and args.event.isdigit() and int(args.event) <= MAX_EVENT):
+        raise CliError(f"--event: {args.event!r} is neither 'auto' nor an event number 0..{MAX_EVENT}")
     if not 0 <= args.jobs <= _cores():
         raise CliError(f"--jobs: {args.jobs} is outside 1..{_cores()} (the cores here; 0: all of them)")
 
@@ -487,7 +507,7 @@ def _worker_command(args, walk: Path, out: Path, report: Path = None) -> list:
     import bpy
 
     rest = ["bake", "--walk", str(walk), "--reaction", args.reaction, "--out", str(out), "--fps", str(args.fps)]
-    for opt in ("onto", "armature", "settings"):
+    for opt in ("onto", "armature", "settings", "event"):
         v = getattr(args, opt)
         if v:
             rest += [f"--{opt}", v]
@@ -574,7 +594,7 @@ def cli_main(argv) -> int:
         except SystemExit as exc:         # --help
             return int(exc.code or 0)
         _check_inputs(args)
-        settings = load_settings(args.settings)
+        settings = with_event(load_settings(args.settings), args.event)
         if Path(args.walk).is_dir():
             return bake_directory(args, settings)
         bake_one(args, settings)

@@ -363,6 +363,15 @@ def reaction_span(events: list, index: int, num_frames: int, fps: float) -> tupl
     return first, int(last)
 
 
+REACTABLE = ("hit", "push", "fall")
+
+
+def reactable(events: list) -> list:
+    """The events a timeline can react to (hits, pushes, falls), in time order: what an
+    event number (``PainSettings.reaction_event``) counts."""
+    return [e for e in events if e.kind in REACTABLE]
+
+
 def settle_from(events: list, index: int, last: int) -> int:
     """The frame from which the reaction to ``events[index]`` (ending on ``last``) may
     come to rest: the end of the fall it leads to, if any, else the event's end."""

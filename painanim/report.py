@@ -15,7 +15,7 @@ import dataclasses
 import functools
 import json
 import typing
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -204,6 +204,7 @@ class PainReport(_Record):
     unreachable_held_frames: int | None = None
     event: EventSummary | None = None   # None: reaction_range given, or no event found
     event_reason: str = ""              # why that event (or why none)
+    events: list[EventSummary] = field(default_factory=list)  # the clip's hits, pushes, falls (numbered from 0)
     loop_material: str = ""             # stationary stretch / settled tail / given
     loop_note: str = ""                 # what was done to make it loop, if anything
     impact_side: str = ""               # the side of the struck bone the hand goes to

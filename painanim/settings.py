@@ -72,6 +72,7 @@ MAX_LENGTH = 1.0e4           # largest point coordinate, radius or arc (motion u
 MAX_POSTURE_DISTANCE = 1.0e6  # largest posture distance (motion units summed over joints)
 MAX_FRAME = 1048574          # largest clip frame a range may name (Blender's last frame)
 MAX_SEED = 2 ** 31 - 1
+MAX_EVENT = 10000            # largest event number a setting may name
 MAX_NAME = 256               # longest bone name or role
 # The result's budget: what the settings ask for beyond the reaction clip's own frames (the
 # approach, the hurt loop, the returns, the final walk; see PainSettings.result_parts).
@@ -138,6 +139,12 @@ class PainSettings:
         auto="from the hit (found by the strongest jolt of the head before the character comes to rest) "
              "to the end of the clip",
         description="First and last frame of the reaction clip to use")
+    reaction_event: int | None = setting(
+        None, "integer", label="Reaction Event", section="clips", min=0, max=MAX_EVENT, custom=0,
+        switch=("use_reaction_event", "Pick Event"),
+        auto="the first hit or push whose recovery is in the clip",
+        description="Which of the reaction clip's hits, pushes and falls the character reacts to, counted from 0 in "
+                    "time order (the Last Bake box lists them); used when the reaction frames are automatic")
     loop_range: tuple | None = setting(
         None, "frames", label="Loop Frames", section="loop", unit="frames", min=0, max=MAX_FRAME,
         clip="reaction", props=("loop_start", "loop_end"), custom=(1, 100),

@@ -205,6 +205,15 @@ def draw_last_bake(layout, rep) -> None:
         side = f", from the {rep.event.from_side}" if rep.event.from_side else ""
         box.label(text=f"Reacts to: {rep.event.kind.replace('_', ' ')} at {rep.event.peak / rep.fps:.1f} s{side}")
     box.label(text=f"Hand: {rep.hand}, on the {rep.impact_side} of the {rep.impact_bone}")
+    if rep.events:
+        header, body = box.panel("PAINANIM_bake_events", default_closed=True)
+        header.label(text=f"Reaction Events ({len(rep.events)})")
+        if body is not None:
+            for n, ev in enumerate(rep.events):
+                side = f", from the {ev.from_side}" if ev.from_side else ""
+                chosen = rep.event is not None and ev.peak == rep.event.peak and ev.kind == rep.event.kind
+                body.label(text=f"{n}: {ev.kind.replace('_', ' ')} at {ev.peak / rep.fps:.1f} s{side}",
+                           icon="RIGHTARROW" if chosen else "BLANK1")
     header, body = box.panel("PAINANIM_bake_figures", default_closed=True)
     header.label(text="Figures")
     if body is None:

@@ -41,6 +41,10 @@ def test_bad_settings_fail_with_their_message(bl, tmp_path, capfd, settings, mes
     (["bake", "--walk", str(WALK), "--reaction", "nope.bvh", "--out", "x.blend"], "--reaction: no such file"),
     (["bake", "--walk", str(WALK), "--reaction", str(REACTION), "--out", "x.blend", "--armature", "A"],
      "--armature needs --onto"),
+    (["bake", "--walk", str(WALK), "--reaction", str(REACTION), "--out", "x.blend", "--event", "-1"],
+     "--event: '-1' is neither 'auto' nor an event number"),
+    (["bake", "--walk", str(WALK), "--reaction", str(REACTION), "--out", "x.blend", "--event", "first"],
+     "--event: 'first' is neither"),
 ])
 def test_bad_arguments(bl, capfd, argv, message):
     assert _cli(bl)(argv) == 2
@@ -132,3 +136,20 @@ def test_script_exit_code_and_one_line_reason(tmp_path):
                           env=dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user")))
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines()[-1].startswith("painanim: error: --reaction: no such file")
+
+
+def test_event_picks_the_reaction_and_the_report_lists_them(bl, tmp_path, capfd):
+    out, rep = tmp_path / "out.blend", tmp_path / "r.json"
+    args = ["bake", "--walk", str(WALK), "--reaction", str(REACTION), "--out", str(out), "--report", str(rep)]
+    assert _cli(bl)(args) == 0
+    auto = json.loads(rep.read_text())
+    events = auto["events"]
+    chosen = events.index(auto["event"])
+    other = next(n for n, e in enumerate(events) if n != chosen and e["kind"] in ("hit", "push"))
+    assert _cli(bl)(args + ["--event", str(other), "--overwrite"]) == 0
+    picked = json.loads(rep.read_text())
+    assert picked["event"] == events[other] and picked["event_reason"] == f"event {other} chosen in the settings"
+    assert picked["reaction_range"][0] <= events[other]["last"] and picked["hit_frame"] != auto["hit_frame"]
+    assert _cli(bl)(args + ["--event", str(len(events)), "--overwrite"]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert f"which has {len(events)}" in err[-1]

@@ -38,6 +38,7 @@ class Ranges:
     loop_material: str = "given"  # stationary stretch / short stationary stretch / settled tail / given
     event: events.Event | None = None  # the event reacted to (reaction_range left to the tool)
     event_reason: str = ""     # why that one
+    events: tuple = ()         # the clip's hits, pushes and falls (what an event number counts)
 
 
 def to_fps(frame, src_fps, dst_fps) -> int:
@@ -88,23 +89,31 @@ def clip_range(value, name: str, src_fps: float, fps: float, num_frames: int, sr
     return first, last
 
 
-def _event_span(R: Motion, fps: float, world) -> tuple:
-    """``(first, last, event, reason, rest_from)``: the reaction to the event
-    :func:`events.choose` picks (``event`` None and the whole clip when it finds none)
-    and the frame from which it may come to rest (:func:`events.settle_from`)."""
-    evs = events.analyze(R, world)
-    i, why = events.choose(evs, fps)
+def _event_span(R: Motion, fps: float, evs: list, number: int | None) -> tuple:
+    """``(first, last, event, reason, rest_from)``: the reaction to event ``number`` of
+    :func:`events.reactable` (None: the one :func:`events.choose` picks; ``event`` None
+    and the whole clip when it finds none) and the frame from which it may come to rest
+    (:func:`events.settle_from`).  Raises ValueError naming ``reaction_event`` when the
+    clip has no such event."""
+    if number is None:
+        i, why = events.choose(evs, fps)
+    else:
+        pick = events.reactable(evs)
+        if number >= len(pick):
+            raise ValueError(f"setting 'reaction_event': {number} is not an event of the reaction clip, which has "
+                             f"{len(pick)} (hits, pushes and falls, numbered from 0)")
+        i, why = evs.index(pick[number]), f"event {number} chosen in the settings"
     if i is None:
         return 0, R.num_frames - 1, None, why, None
     first, last = events.reaction_span(evs, i, R.num_frames, fps)
     return first, last, evs[i], why, events.settle_from(evs, i, last)
 
 
-def _event_within(R: Motion, fps: float, world, first: int, last: int) -> tuple:
+def _event_within(evs: list, fps: float, first: int, last: int) -> tuple:
     """``(event, reason)``: the event :func:`events.choose` picks among those that peak
     in ``first .. last`` (a range the user gave: the hit stays its first frame; the
     event tells which side the blow came from)."""
-    evs = [e for e in events.analyze(R, world) if first <= e.peak <= last]
+    evs = [e for e in evs if first <= e.peak <= last]
     i, why = events.choose(evs, fps)
     return (None if i is None else evs[i]), f"reaction_range given; in it, {why}"
 
@@ -133,13 +142,14 @@ def _loop_material(R: Motion, search: tuple, fps: float, world) -> tuple:
 def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, world, src_frames: int,
                      blend: int) -> dict:
     """The hit, the reaction's end, the loop and what it is made of, the event."""
-    event, why, rest_from = None, "reaction_range given", None
+    rest_from = None
+    evs = events.analyze(R, world)
     if s.reaction_range is not None:
         r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames, src_frames)
         earliest = r_first
-        event, why = _event_within(R, fps, world, r_first, r_last)
+        event, why = _event_within(evs, fps, r_first, r_last)
     else:
-        earliest, r_last, event, why, rest_from = _event_span(R, fps, world)
+        earliest, r_last, event, why, rest_from = _event_span(R, fps, evs, s.reaction_event)
         r_first = None
     if s.loop_range is not None:
         l_first, l_last = clip_range(s.loop_range, "loop_range", src_fps, fps, R.num_frames, src_frames)
@@ -160,7 +170,7 @@ def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, wor
         raise ValueError(f"setting {name!r}: the loop range must lie after the hit and inside the reaction "
                          f"range (hit {r_first}, loop {l_first}-{l_last}, last {r_last}, frames at {fps:g} fps)")
     return dict(r_first=r_first, r_last=r_last, l_first=l_first, l_last=l_last, material=kind, event=event,
-                reason=why)
+                reason=why, events=tuple(events.reactable(evs)))
 
 
 def _loop_reference(R: Motion, l_first: int, l_last: int, fps: float, world, material: str) -> int:
@@ -200,4 +210,5 @@ def choose_ranges(W: Motion, R: Motion, s: PainSettings, fps: float, *, walk_sou
     w_first, w_last, w_start, cycle = _walk_ranges(W, s, walk_source.fps, fps, walk_source.num_frames)
     return Ranges(reaction_first=r["r_first"], reaction_last=r["r_last"], loop_first=r["l_first"],
                   loop_last=r["l_last"], loop_reference=ref, walk_first=w_first, walk_last=w_last, walk_start=w_start,
-                  walk_cycle=cycle, loop_material=r["material"], event=r["event"], event_reason=r["reason"])
+                  walk_cycle=cycle, loop_material=r["material"], event=r["event"], event_reason=r["reason"],
+                  events=r["events"])

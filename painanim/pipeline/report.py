@@ -37,9 +37,10 @@ def build_report(ctx: Context, loop: HurtLoop, rec: Recovery, arm: Hand, figures
     rg, fps = ctx.ranges, ctx.fps
     figures = dict(figures)
     figures["transitions"] = [Transition(**t) for t in figures["transitions"]]
-    ev = rg.event
-    event = None if ev is None else EventSummary(ev.kind, ev.first, ev.last, ev.peak, ev.strength, ev.direction,
-                                                 ev.from_side, ev.posture)
+    def summary(ev):
+        return EventSummary(ev.kind, ev.first, ev.last, ev.peak, ev.strength, ev.direction, ev.from_side, ev.posture)
+
+    event = None if rg.event is None else summary(rg.event)
     return PainReport(
         fps=fps, settings=ctx.settings.to_dict(), seconds=seconds,
         reaction_range=[rg.reaction_first, rg.reaction_last], loop_range=[rg.loop_first, rg.loop_last],
@@ -51,6 +52,7 @@ def build_report(ctx: Context, loop: HurtLoop, rec: Recovery, arm: Hand, figures
         impact_point=arm.point.tolist(), palm_point=arm.contact.tolist(), stages=[list(st) for st in stages],
         stage_seconds={st[0]: (st[2] - st[1] + 1) / fps for st in stages}, frames=final.num_frames,
         full_return_frame=int(full_return), pain=_schedule(ctx), loop=_loop_summary(ctx, loop, rec),
-        event=event, event_reason=rg.event_reason, loop_material=rg.loop_material, loop_note=loop.note,
+        event=event, event_reason=rg.event_reason, events=[summary(e) for e in rg.events],
+        loop_material=rg.loop_material, loop_note=loop.note,
         impact_side=arm.impact_side, impact_side_reason=arm.impact_reason, unit=final.unit,
         figure_height=float(final.figure_height()), **figures)
