@@ -129,3 +129,12 @@ def test_a_side_the_arm_cannot_hold_gives_way_to_the_rear():
     assert left.impact_side == "back" and "cannot hold that side" in left.impact_side_reason
     for rep in (right, left):
         assert rep.hand_options.arm_swing_ratio <= 1.5 and max(rep.hand_options.pop_ratio) <= 1.25
+
+
+def test_the_frame_budget_holds_at_the_reactions_own_rate():
+    """With fps None the output rate is the reaction's (100 fps here): the frame budget is
+    checked once that rate is known, before anything is made."""
+    walk, box = read_clip(WALKS["cmu"]), read_clip(BOXING)
+    PainSettings(fps=None, stationary_seconds=500).validate()   # fine in seconds ...
+    with pytest.raises(ValueError, match="51768 frames at 100 fps"):
+        pipeline.make_it_hurt(walk, box, PainSettings(fps=None, stationary_seconds=500))   # ... not in frames

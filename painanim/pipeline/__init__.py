@@ -123,6 +123,7 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
     s = (settings or PainSettings()).validate()
     with clock("prepare"):
         prepared = context.same_space(walk, reaction, s)
+    s.check_result_budget(prepared[2])   # the frame budget, now that the output rate is known
     with clock("ranges"):
         ctx = context.prepare(walk, reaction, s, prepared)
     sch = ctx.schedule
