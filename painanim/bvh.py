@@ -32,7 +32,9 @@ the size of the file, thousands of duplicate names included.
 from __future__ import annotations
 
 import array
+import bisect
 import decimal
+import itertools
 import math
 import os
 import re
@@ -217,8 +219,11 @@ def parse_channels(data, *, path="<bvh>", report=None) -> Channels:
             report({"WARNING"}, msg)
         else:
             _warn_at_caller(msg)
-    skel = Skeleton(h.names, h.parents, np.asarray(h.offsets, dtype=float), np.asarray(h.end_sites, dtype=float),
-                    h.orders, h.has_pos, [[kind for _, kind in cmap] for cmap in h.chan_map])
+    end_sites = np.full((len(h.names), 3), np.nan)
+    for j, e in h.end_sites.items():
+        end_sites[j] = e
+    skel = Skeleton(h.names, np.array(h.parents, dtype=np.int64), np.array(h.offsets, dtype=float).reshape(-1, 3),
+                    end_sites, h.orders, h.has_pos, h.kinds)
     stem = os.path.splitext(os.path.basename(os.fspath(path)))[0] if path else ""
     return Channels(skel, values, fps, name=stem, warnings=warn_list)
 
@@ -251,12 +256,17 @@ def _decode(data, path) -> str:
 
 
 class _Hierarchy:
-    """The joints read so far (lists, one entry per joint) while the hierarchy is parsed."""
+    """The joints read so far while the hierarchy is parsed: per joint its name, parent,
+    OFFSET (3 values in ``offsets``), rotation order, whether it has position channels,
+    its channel kinds (0..2 position X/Y/Z, 3..5 rotation X/Y/Z) and its first column;
+    the End Site OFFSETs by joint.  Compact (arrays, shared strings): a file of
+    thousands of tiny joints takes a few times its size."""
 
     def __init__(self):
-        self.names, self.parents, self.offsets, self.end_sites = [], [], [], []
-        self.orders, self.has_pos = [], []
-        self.chan_map = []  # per joint: (column, kind), kind 0..2 position axis, 3..5 rotation axis
+        self.names, self.orders, self.has_pos, self.kinds = [], [], [], []
+        self.parents, self.first_column = array.array("q"), array.array("q")
+        self.offsets = array.array("d")
+        self.end_sites = {}
         self.column = 0  # channel columns so far
         self.stack = []  # open blocks: joint indices; -2 marks an End Site block
         self.taken = set()  # names given so far
@@ -334,21 +344,21 @@ def _read_joint(lines, h, tokens, lineno):
     t, ln = lines.next("CHANNELS")
     if t[0].upper() != "CHANNELS":
         raise lines.error(ln, f"expected CHANNELS for joint {name[:40]}, found {t[0][:40]!r}")
-    cmap, order, pos = _read_channel_names(lines, t, ln, h.column)
-    h.column += len(cmap)
+    kinds, order, pos = _read_channel_names(lines, t, ln)
+    h.first_column.append(h.column)
+    h.column += len(kinds)
     h.names.append(name)
     h.parents.append(h.stack[-1] if h.stack else -1)
-    h.offsets.append(off)
-    h.end_sites.append([np.nan] * 3)
-    h.orders.append(order)
+    h.offsets.extend(off)
+    h.orders.append(sys.intern(order))
     h.has_pos.append(pos)
-    h.chan_map.append(cmap)
+    h.kinds.append(kinds)
     h.stack.append(len(h.names) - 1)
 
 
-def _read_channel_names(lines, t, ln, column):
-    """A CHANNELS line's ``(column map, rotation order, has position channels)``;
-    ``column`` is the first channel's column.  Raises BvhError."""
+def _read_channel_names(lines, t, ln):
+    """A CHANNELS line's ``(channel kinds, rotation order, has position channels)``;
+    kinds 0..2 are position X/Y/Z, 3..5 rotation X/Y/Z.  Raises BvhError."""
     try:
         n_ch = int(t[1])
     except (IndexError, ValueError):
@@ -358,24 +368,23 @@ def _read_channel_names(lines, t, ln, column):
     ch_names = t[2:]
     if n_ch != len(ch_names):
         raise lines.error(ln, f"expected {n_ch} channel names as CHANNELS states, found {len(ch_names)}")
-    cmap, order, pos = [], "", False
+    kinds, order, pos = [], "", False
     for c in ch_names:
         cl = c.lower()
         if len(cl) == 9 and cl[0] in "xyz" and cl[1:] == "position":
-            cmap.append((column, "xyz".index(cl[0])))
+            kinds.append("xyz".index(cl[0]))
             pos = True
         elif len(cl) == 9 and cl[0] in "xyz" and cl[1:] == "rotation":
             if cl[0].upper() in order:
                 raise lines.error(ln, f"expected each rotation axis once, found {c} twice")
-            cmap.append((column, 3 + "xyz".index(cl[0])))
+            kinds.append(3 + "xyz".index(cl[0]))
             order += cl[0].upper()
         else:
             raise lines.error(ln, f"expected X/Y/Z position or rotation channel names, found {c[:40]!r}")
-        column += 1
     if order and len(order) != 3:
         # Fill the missing axes in XYZ order; their angle is 0 on every frame.
         order += "".join(a for a in _AXES if a not in order)
-    return cmap, order, pos
+    return kinds, order, pos
 
 
 def _read_end_site(lines, h, tokens, lineno):
@@ -450,7 +459,7 @@ def _read_values(lines, h) -> np.ndarray:
         except ValueError:
             values = None
         if values is not None and values.shape[1] == column:
-            pos_cols = [c for cmap in h.chan_map for c, kind in cmap if kind < 3]
+            pos_cols = [c for c, kind in enumerate(itertools.chain.from_iterable(h.kinds)) if kind < 3]
             if np.isfinite(values).all() and not (np.abs(values[:, pos_cols]) > MAX_COORDINATE).any():
                 return values
     # Slow path: says which line is wrong (the first in the file), and reads what
@@ -458,10 +467,9 @@ def _read_values(lines, h) -> np.ndarray:
     # kept only once checked, so a file of short lines cannot make it allocate more
     # than the values it holds.
     bounds = [sys.float_info.max] * column  # any finite rotation
-    for cmap in h.chan_map:
-        for c, kind in cmap:
-            if kind < 3:
-                bounds[c] = MAX_COORDINATE
+    for c, kind in enumerate(itertools.chain.from_iterable(h.kinds)):
+        if kind < 3:
+            bounds[c] = MAX_COORDINATE
     buf = array.array("d")
     for lineno, s in lines.rest():
         tokens = s.split()
@@ -476,8 +484,8 @@ def _read_values(lines, h) -> np.ndarray:
 
 def _value_error(lines, h, lineno, col, value):
     """The BvhError for channel value ``value`` in column ``col`` (0-based) at ``lineno``."""
-    joint = next(j for j, cmap in enumerate(h.chan_map) if cmap and cmap[-1][0] >= col)
-    kind = next(k for c, k in h.chan_map[joint] if c == col)
+    joint = bisect.bisect_right(h.first_column, col) - 1  # the last joint starting at or before col
+    kind = h.kinds[joint][col - h.first_column[joint]]
     where = f"column {col + 1} ({h.names[joint][:40]} {_AXES[kind % 3]}{'position' if kind < 3 else 'rotation'})"
     if not math.isfinite(value):
         return lines.error(lineno, f"expected finite numbers in one frame of channel values, found {value} in {where}")

@@ -86,11 +86,14 @@ def bases():
     """``[(name, bytes)]``: the texts the mutants are made from, each a valid BVH."""
     from bvh_fixtures import GOOD
 
-    samples = REPO / "sample_bvh"
+    samples, data = REPO / "sample_bvh", TESTS / "data"
     return [("good", GOOD.encode()),
             ("generated", _generated().encode()),
             ("cmu_head", _head_of(samples / "walk_cmu_131_01.bvh", 3).encode()),
-            ("boxing_head", _head_of(samples / "reaction_boxing_hit_fall_getup.bvh", 3).encode())]
+            ("boxing_head", _head_of(samples / "reaction_boxing_hit_fall_getup.bvh", 3).encode()),
+            # A still joint_Root above the Hips, tabs after the header words.
+            ("bandai_head", _head_of(data / "bandai" / "bandai_d1_byebye_wave.bvh", 2).encode()),
+            ("lafan1_head", _head_of(data / "lafan1" / "push1_subject2.bvh", 2).encode().replace(b"\n", b"\r\n"))]
 
 
 # --------------------------------------------------------------------------------------
