@@ -364,12 +364,20 @@ def test_lower_body_follows_the_loop_until_theta_lower(runs, key):
     src = r.extras["source_frames"]
     blend_end = run.stage("impact")[1] + round(PainSettings().blend_seconds * FPS)
     assert np.all(np.isnan(src[blend_end:run.stage("lower_return")[1], :2]))
-    # While the legs walk off, the upper body (but the reaching arm) keeps the last hurt pose.
+    # While the legs walk off, the upper body (but the reaching arm) stays in the last
+    # hurt pose, within a few degrees, and is never frozen (docs/design.md §8: no group of
+    # joints below 1 deg/s for more than 0.25 s) nor stopped dead at the stage's start.
     _, f0, f1 = run.stage("lower_return")
     upper = [j for j in range(len(sk)) if j not in lower and j != 0 and j not in _arm_joints(run)]
-    held = r.motion.rotations[f0 - 1, upper]
-    d = np.abs(np.abs(np.sum(r.motion.rotations[f0:f1 + 1, upper] * held, -1)) - 1.0)
-    assert d.max() < 1e-9
+    q = r.motion.rotations[f0 - 2:f1 + 1, upper]
+    off = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q[2:] * q[1:2], -1)), 0, 1)))
+    assert off.max() < 20.0
+    step = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], -1)), 0, 1))) * FPS   # deg/s
+    still = step.max(axis=1) < 1.0
+    runs_still = np.diff(np.flatnonzero(np.diff(np.concatenate(([0], still, [0])))))[::2] if still.any() else [0]
+    assert max(runs_still) / FPS <= 0.25
+    # the first step of each joint carries the last hurt step on (not a dead stop)
+    assert np.all(step[1] >= 0.5 * step[0] - 1.0)
     # The legs do change: they walk.
     legs = r.motion.rotations[f0:f1 + 1, lower]
     assert np.abs(np.abs(np.sum(legs * legs[:1], -1)) - 1.0).max() > 1e-3

@@ -137,10 +137,9 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
         rec = recovery.build(ctx, imp, loop)
         hurt = [app.part, imp.part, loop.part, rec.part]
         lower_first = sum(p.num_frames for p in hurt)
-        last_pose = (rec.part if rec.part.motion is not None else loop.part).motion
+        last_two = concat([p.motion.frames(-2) for p in hurt if p.motion is not None][-2:]).frames(-2)
     with clock("return"):
-        off = walk_off.prepare(ctx, last_pose.frames(last_pose.num_frames - 1), sch.lower_length(lower_first),
-                               rec.last_source)
+        off = walk_off.prepare(ctx, last_two, sch.lower_length(lower_first), rec.last_source)
         parts = hurt + [lower_return.build(ctx, off), return_.build(ctx, off)]
     base = concat([p.motion for p in parts if p.motion is not None], imp.part.motion)
     sources = SourceFrames.concat(p.sources for p in parts)

@@ -18,6 +18,7 @@ import numpy as np
 from .. import blend as _blend
 from .. import curves, resample
 from ..motion import Motion
+from .alive import living_hold
 from .context import Context, StagePart
 from .sources import SourceFrames
 from .walk import restart_times, walk_source
@@ -27,7 +28,7 @@ from .walk import restart_times, walk_source
 class WalkOff:
     """Everything after the hurt: ``num_frames`` = lower_return + return frames."""
 
-    hold: Motion            # the last hurt pose, repeated
+    hold: Motion            # the last hurt pose, kept alive
     walk: Motion            # the restarting walk, aligned on it (``PainResult.walk_aligned``)
     weights: np.ndarray     # (n, J): the walk's weight per frame and joint
     sources: SourceFrames
@@ -41,8 +42,8 @@ class WalkOff:
         """Frames ``first .. stop-1`` of the walk-off as the stage ``name``."""
         sl = slice(first, stop)
         idx = np.arange(first, stop)
-        motion = _blend.blend_postures(self.hold.take(np.zeros(len(idx), dtype=np.int64)), self.walk.take(idx),
-                                       self.weights[sl], root_joint=root_joint)
+        motion = _blend.blend_postures(self.hold.take(idx), self.walk.take(idx), self.weights[sl],
+                                       root_joint=root_joint)
         src = SourceFrames(*(getattr(self.sources, c)[sl].copy() for c in SourceFrames.columns()))
         return StagePart(name, motion, src)
 
@@ -62,9 +63,12 @@ def _weights(ctx: Context, n_tail: int, n_lower: int) -> np.ndarray:
     return ramp_low[:, None] * lower[None] + ramp_up[:, None] * upper[None]
 
 
-def prepare(ctx: Context, last_pose: Motion, n_lower: int, last_reaction_frame: int) -> WalkOff:
-    """The walk-off after the hurt pose ``last_pose`` (one frame): ``n_lower`` frames of
-    lower_return, then the return and ``schedule.final_walk`` frames of plain walk."""
+def prepare(ctx: Context, last_two: Motion, n_lower: int, last_reaction_frame: int) -> WalkOff:
+    """The walk-off after the hurt part's last two frames ``last_two``: ``n_lower``
+    frames of lower_return, then the return and ``schedule.final_walk`` frames of plain
+    walk.  What the walk blends away from is the last hurt pose kept alive
+    (:func:`alive.living_hold`), not a frozen frame."""
+    last_pose = last_two.frames(1, 2)
     s, sch, rg = ctx.settings, ctx.schedule, ctx.ranges
     n_tail = n_lower + sch.full_return + sch.final_walk
     times = restart_times(n_tail, sch.restart, s.blend_curve)
@@ -77,5 +81,4 @@ def prepare(ctx: Context, last_pose: Motion, n_lower: int, last_reaction_frame: 
     sources.walk[:] = walk_out_src[near, 0]
     sources.walk_in[:] = walk_out_src[near, 1]
     sources.reaction[np.nonzero(weights.min(axis=1) < 1.0)[0]] = float(last_reaction_frame)
-    hold = last_pose.take(np.zeros(n_tail, dtype=np.int64))
-    return WalkOff(hold, aligned, weights, sources, n_lower)
+    return WalkOff(living_hold(last_two, n_tail), aligned, weights, sources, n_lower)
