@@ -6,7 +6,6 @@ standing end of CMU 131_01 (CMU units, 120 fps) and the Bandai right-hand wave (
 from the output Motion, not read from the report.
 """
 
-import time
 import tracemalloc
 
 import numpy as np
@@ -153,25 +152,22 @@ def test_blockwise_candidates_equal_brute_force(motions):
         np.testing.assert_allclose(d, D[want], rtol=1e-9, atol=1e-7 * box.figure_height())
 
 
-def test_5000_frames_graph_fast_and_without_n_n_j(motions):
+def test_5000_frames_graph_without_n_n_j(motions):
+    """The 5,000-frame build: connected, and far below n x n memory (its time: make bench)."""
     box = motions["boxing"]
     n = 5000
     big = resample.sample(box, np.linspace(0.0, box.num_frames - 1, n))  # real motion, no duplicates
     J = len(mg.body_joints(big))
     # By design: one block holds rows x n floats within BLOCK_BYTES.
-    assert mg._block_rows(n, mg.BLOCK_BYTES) * n * 8 <= mg.BLOCK_BYTES
+    assert mg.distance._block_rows(n, mg.BLOCK_BYTES) * n * 8 <= mg.BLOCK_BYTES
     world = big.forward_kinematics()
-    t = time.perf_counter()
-    graph = mg.build_graph(big, np.arange(n), world=world)
-    seconds = time.perf_counter() - t
-    assert seconds < 5.0, f"5,000-frame graph took {seconds:.2f} s"
-    assert graph.num_nodes > n // 2 and graph.is_strongly_connected()
     tracemalloc.start()
     try:
-        mg.build_graph(big, np.arange(n), world=world)
+        graph = mg.build_graph(big, np.arange(n), world=world)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
+    assert graph.num_nodes > n // 2 and graph.is_strongly_connected()
     assert peak < n * n * J * 8 / 40   # n x n x J floats would be 4 GB
     assert peak < n * n * 8 / 2        # not even an n x n matrix of floats
 
@@ -370,7 +366,8 @@ def test_report_figures(loops):
         assert cost == pytest.approx(mg.posture_distance(rel[i], rel[j - 1]))
     for key in ("stretch", "select", "graph_distances", "graph_graph", "walk", "blend", "total"):
         assert report.seconds[key] >= 0.0
-    assert report.seconds["total"] < 5.0
+    # The steps are timed one after the other inside the total (how long they take: make bench).
+    assert sum(v for k, v in report.seconds.items() if k != "total") <= report.seconds["total"] + 1e-9
 
 
 def test_inputs_not_mutated(motions):

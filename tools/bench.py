@@ -188,7 +188,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         ok &= bench_import(Path(tmp))
     ok &= bench_bake()
-    for extra in ("bench_core", "bench_events", "bench_workflow"):
+    for extra in ("bench_core", "bench_events", "bench_workflow", "bench_motiongraph"):
         try:
             mod = __import__(extra)
         except ImportError:

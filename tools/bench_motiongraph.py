@@ -1,6 +1,7 @@
 """Timings of the hurt loop's motion graph (paper §8.2): graph building at 1k, 2k, 5k frames.
 
-Standalone: ``python3 tools/bench_motiongraph.py``.  The inputs are built from the boxing
+Run by ``make bench`` (tools/bench.py calls :func:`run`); standalone:
+``python3 tools/bench_motiongraph.py``.  The inputs are built from the boxing
 clip (``tests/data/assimp/boxing_hit_stagger_fall_getup.bvh``, 3,070 frames):
 
 * resampled: the whole clip sampled at n evenly spaced times (real motion, no two frames
@@ -11,7 +12,9 @@ clip (``tests/data/assimp/boxing_hit_stagger_fall_getup.bvh``, 3,070 frames):
 Each figure is the best of three runs (other work on the machine only adds time).  The
 n-scaling exponent is ``log(t_5k / t_1k) / log 5`` (2 for a pure all-pairs cost).  Also
 printed: the peak traced memory of the 5k build and one 2,400-frame hurt loop on the
-boxer's seated stretch.
+boxer's seated stretch.  Target: the resampled 5,000-frame build under 5 s (a timing,
+so a bench figure and not a unit test: tests/test_motiongraph.py checks what the build
+computes and its memory).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from painanim import motiongraph as mg  # noqa: E402
 
 BOXING = ROOT / "tests" / "data" / "assimp" / "boxing_hit_stagger_fall_getup.bvh"
 SIZES = (1000, 2000, 5000)
+BUILD_TARGET_S = 5.0  # the resampled 5,000-frame build
 
 
 def best_of(runs: int, fn):
@@ -67,7 +71,8 @@ def bench_graph(label: str, make_input, threshold=None) -> dict:
     return seconds
 
 
-def main() -> None:
+def main() -> bool:
+    """Print every figure; True when the 5,000-frame build meets :data:`BUILD_TARGET_S`."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the file's header miscounts its frames by one
         box = bvh.read(BOXING)
@@ -83,7 +88,7 @@ def main() -> None:
         return 0.02 * motion.figure_height() * len(mg.body_joints(motion))
 
     print(f"motion graph build, boxing clip ({F} frames, {len(box.skeleton)} joints, {box.fps:g} fps)")
-    bench_graph("resampled clip, default threshold", resampled)
+    build = bench_graph("resampled clip, default threshold", resampled)[SIZES[-1]]
     bench_graph("tiled frames, threshold 2 % of height per joint", tiled, two_percent)
 
     big = resampled(SIZES[-1])
@@ -103,7 +108,16 @@ def main() -> None:
           f"{report.transitions_used} transitions, worst cost {report.worst_transition_cost:.1f} "
           f"(d_threshold {report.d_threshold:.1f}, motion units)")
     print("  " + ", ".join(f"{k} {v:.3f}" for k, v in report.seconds.items()))
+    ok = build < BUILD_TARGET_S
+    print(f"\n{SIZES[-1]:,}-frame build {build:.3f} s (target < {BUILD_TARGET_S:g} s: "
+          f"{'ok' if ok else 'BELOW TARGET'})")
+    return ok
+
+
+def run() -> bool:
+    """``make bench``'s hook (tools/bench.py): the figures above; True when the target holds."""
+    return main()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(0 if main() else 1)
