@@ -196,6 +196,42 @@ def test_tarjan_matches_reachability():
     assert np.all(labels == labels[0])
 
 
+def test_lead_in_is_a_shortest_path_into_the_component():
+    rng = np.random.default_rng(5)
+    seen = {"inside": 0, "path": 0, "none": 0}
+    for _ in range(60):
+        num = int(rng.integers(2, 30))
+        e = int(rng.integers(0, 2 * num))
+        src, dst = rng.integers(0, num, e), rng.integers(0, num, e)
+        inside = mg.prune.largest_component(num, src, dst)
+        labels = mg.strongly_connected_components(num, src, dst)
+        assert inside.sum() == np.bincount(labels).max()
+        start = int(rng.integers(0, num))
+        path, entry = mg.prune.lead_in(num, src, dst, start, inside)
+        adj = np.zeros((num, num), bool)
+        adj[src, dst] = True
+        # Breadth-first distances from start, by boolean matrix steps.
+        dist = np.full(num, -1)
+        front = np.zeros(num, bool)
+        front[start] = True
+        for k in range(num):
+            dist[front & (dist < 0)] = k
+            front = adj[front].any(axis=0) & (dist < 0)
+        if inside[start]:
+            assert len(path) == 0 and entry == start
+            seen["inside"] += 1
+        elif not np.any(inside & (dist >= 0)):
+            assert len(path) == 0 and entry is None
+            seen["none"] += 1
+        else:
+            assert inside[entry] and not inside[path].any()
+            assert len(path) == dist[inside & (dist >= 0)].min() and path[0] == start
+            hops = np.append(path, entry)
+            assert adj[hops[:-1], hops[1:]].all()
+            seen["path"] += 1
+    assert min(seen.values()) > 0, seen
+
+
 # -- selective looping and the graph -------------------------------------------------------------
 
 def test_selective_loop_trims_and_cuts_at_delta(motions):

@@ -25,7 +25,7 @@ from .distance import (
     root_relative_positions,
     transition_candidates,
 )
-from .prune import strongly_connected_components
+from .prune import csr, largest_component, lead_in, strongly_connected_components
 
 # -- the motion graph (§8.2) --------------------------------------------------------------------
 
@@ -173,13 +173,6 @@ def coverage_threshold(src_node, dst_node, cost, run_id, num_nodes: int, *,
     return float(0.5 * (levels[b] + nxt))
 
 
-def _csr(num_nodes: int, src, dst, cost, is_tr) -> tuple:
-    order = np.lexsort((dst, src))
-    src, dst, cost, is_tr = src[order], dst[order], cost[order], is_tr[order]
-    indptr = np.searchsorted(src, np.arange(num_nodes + 1)).astype(np.int64)
-    return indptr, dst, cost, is_tr
-
-
 def default_min_back(fps: float) -> int:
     """Shortest backward transition: one frame more than the default tabu window.
 
@@ -236,25 +229,63 @@ def build_graph(motion: Motion, frames, d_threshold: float = None, *, reference:
     # Compared frames: the kept ones and the frame before each, the "j" of i -> j+1.
     prev = frames - 1
     U = np.union1d(frames, prev[prev >= 0])
-    PU = positions[U]
-    N0 = len(frames)
     seconds["prepare"] = time.perf_counter() - t0
 
     t = time.perf_counter()
     limit = threshold_cap(motion) if d_threshold is None else float(d_threshold)
-    a, b, d = transition_candidates(PU, limit, block_bytes=block_bytes)
+    a, b, d = transition_candidates(positions[U], limit, block_bytes=block_bytes)
     seconds["distances"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    # Each symmetric pair (a, b) stands for two transitions: U[a] -> U[b]+1 and U[b] -> U[a]+1.
+    tr_src, tr_dst, tr_cost = _transitions(frames, U, a, b, d, minima, min_gap, min_back)
+    if d_threshold is None:
+        run_id = np.concatenate(([0], np.cumsum(np.diff(frames) != 1)))
+        d_threshold = coverage_threshold(tr_src, tr_dst, tr_cost, run_id, len(frames), coverage=coverage,
+                                         cap=limit)
+        ok = tr_cost < d_threshold
+        tr_src, tr_dst, tr_cost = tr_src[ok], tr_dst[ok], tr_cost[ok]
+    d_threshold = float(d_threshold)
+    seconds["threshold"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    edges = _edges(frames, tr_src, tr_dst, tr_cost)
+    kept, (indptr, targets, costs, transition), path, entry = _prune(frames, positions, reference, edges,
+                                                                     d_threshold)
+    seconds["graph"] = time.perf_counter() - t
+    seconds["total"] = time.perf_counter() - t0
+    return MotionGraph(frames=frames[kept], indptr=indptr, targets=targets, costs=costs, transition=transition,
+                       positions=positions[frames[kept]].copy(), fps=motion.fps, reference_frame=reference,
+                       reference_posture=positions[reference].copy(), lead_in=path, entry=entry,
+                       d_threshold=d_threshold, min_gap=min_gap, min_back=min_back, kept_frames=len(frames),
+                       candidates=len(tr_src), seconds=seconds)
+
+
+def _minima(a: np.ndarray, b: np.ndarray, d: np.ndarray, n: int, minima) -> tuple:
+    """Which candidate pairs stand for a transition in each direction: ``(from_a, from_b)``.
+
+    Raises ValueError for an unknown ``minima`` (see :func:`build_graph`).
+    """
     if minima == "row":
-        from_a, from_b = _row_minima(a, b, d, len(U))
-    elif minima == "matrix":
-        from_a = from_b = _matrix_minima(a, b, d, len(U))
-    elif minima is None:
-        from_a = from_b = np.ones(len(a), bool)
-    else:
-        raise ValueError(f"minima must be 'row', 'matrix' or None, got {minima!r}")
+        return _row_minima(a, b, d, n)
+    if minima == "matrix":
+        keep = _matrix_minima(a, b, d, n)
+        return keep, keep
+    if minima is None:
+        keep = np.ones(len(a), bool)
+        return keep, keep
+    raise ValueError(f"minima must be 'row', 'matrix' or None, got {minima!r}")
+
+
+def _transitions(frames: np.ndarray, U: np.ndarray, a, b, d, minima, min_gap: int, min_back: int) -> tuple:
+    """The non-trivial transitions of the candidate pairs: ``(src node, dst node, cost)``.
+
+    ``(a, b, d)`` are candidate pairs of the compared frames ``U`` (indices into it)
+    with their distances.  Each symmetric pair stands for two transitions,
+    ``U[a] -> U[b]+1`` and ``U[b] -> U[a]+1``, kept when both ends are graph
+    ``frames``, ``minima`` allows it and it skips at least ``min_gap`` frames ahead or
+    jumps at least ``min_back`` frames back.  Nodes index the sorted ``frames``.
+    """
+    from_a, from_b = _minima(a, b, d, len(U), minima)
     is_node = np.isin(U, frames)
     nxt_node = np.isin(U + 1, frames)
     fwd = from_a & is_node[a] & nxt_node[b]
@@ -265,81 +296,48 @@ def build_graph(motion: Motion, frames, d_threshold: float = None, *, reference:
     step = fr_dst - fr_src  # the natural step would be +1
     useful = (step - 1 >= min_gap) | (-step >= min_back)
     fr_src, fr_dst, tr_cost = fr_src[useful], fr_dst[useful], tr_cost[useful]
-    tr_src = np.searchsorted(frames, fr_src)
-    tr_dst = np.searchsorted(frames, fr_dst)
-    nat = np.nonzero(np.diff(frames) == 1)[0]
-    if d_threshold is None:
-        run_id = np.concatenate(([0], np.cumsum(np.diff(frames) != 1)))
-        d_threshold = coverage_threshold(tr_src, tr_dst, tr_cost, run_id, N0, coverage=coverage, cap=limit)
-        ok = tr_cost < d_threshold
-        tr_src, tr_dst, tr_cost = tr_src[ok], tr_dst[ok], tr_cost[ok]
-    d_threshold = float(d_threshold)
-    seconds["threshold"] = time.perf_counter() - t
+    return np.searchsorted(frames, fr_src), np.searchsorted(frames, fr_dst), tr_cost
 
-    t = time.perf_counter()
-    num_candidates = len(tr_src)
+
+def _edges(frames: np.ndarray, tr_src, tr_dst, tr_cost) -> tuple:
+    """Every edge of the unpruned graph: ``(src, dst, cost, is_transition)`` over node indices.
+
+    The natural successors (consecutive kept frames, cost 0) come first, then the
+    transitions in their given order.
+    """
+    nat = np.nonzero(np.diff(frames) == 1)[0]
     src = np.concatenate((nat, tr_src))
     dst = np.concatenate((nat + 1, tr_dst))
     cost = np.concatenate((np.zeros(len(nat)), tr_cost))
-    is_tr = np.concatenate((np.zeros(len(nat), bool), np.ones(num_candidates, bool)))
+    is_tr = np.concatenate((np.zeros(len(nat), bool), np.ones(len(tr_src), bool)))
+    return src, dst, cost, is_tr
 
-    labels = strongly_connected_components(N0, src, dst)
-    sizes = np.bincount(labels)
-    # Largest component; a tie goes to the one holding the earliest frame.
-    big = int(labels[np.nonzero(sizes[labels] == sizes.max())[0][0]])
-    inside = labels == big
-    if sizes[big] < 2:
+
+def _prune(frames: np.ndarray, positions: np.ndarray, reference: int, edges: tuple, d_threshold: float) -> tuple:
+    """The largest strongly connected component and the way into it from ``reference``.
+
+    ``edges`` are :func:`_edges` of the unpruned graph.  Returns ``(kept, csr, lead_in,
+    entry)``: the kept node indices (into ``frames``), the component's edges as
+    :func:`prune.csr` ``(indptr, targets, costs, transition)`` in its own node indices,
+    the lead-in source frames and the entry node.  The entry is where the shortest
+    path from the reference (when it is a node) leads in, otherwise the kept node
+    nearest in posture to it.  Raises ValueError when no component has a cycle.
+    """
+    src, dst, cost, is_tr = edges
+    N0 = len(frames)
+    inside = largest_component(N0, src, dst)
+    if inside.sum() < 2:
         raise ValueError(f"the motion graph has no cycle (d_threshold={d_threshold:g} too small?)")
-
-    # Lead-in: shortest path in the unpruned graph from the reference into the component.
-    lead_in = np.zeros(0, np.int64)
-    entry_old = None
+    path, entry = np.zeros(0, np.int64), None
     r = int(np.searchsorted(frames, reference))
     if r < N0 and frames[r] == reference:
-        if inside[r]:
-            entry_old = r
-        else:
-            indptr0, targets0, _, _ = _csr(N0, src, dst, cost, is_tr)
-            parent = np.full(N0, -1)
-            parent[r] = r
-            queue = [r]
-            while queue and entry_old is None:
-                nq = []
-                for v in queue:
-                    for w in targets0[indptr0[v]:indptr0[v + 1]].tolist():
-                        if parent[w] < 0:
-                            parent[w] = v
-                            if inside[w]:
-                                entry_old = w
-                                break
-                            nq.append(w)
-                    if entry_old is not None:
-                        break
-                queue = nq
-            if entry_old is not None:
-                path = []
-                v = parent[entry_old]
-                while True:
-                    path.append(int(frames[v]))
-                    if v == r:
-                        break
-                    v = parent[v]
-                lead_in = np.asarray(path[::-1], dtype=np.int64)
-    keep_nodes = np.nonzero(inside)[0]
-    if entry_old is None:
-        dist_ref = posture_distance(positions[frames[keep_nodes]], positions[reference])
-        entry_old = int(keep_nodes[np.argmin(dist_ref)])
+        path, entry = lead_in(N0, src, dst, r, inside)
+    kept = np.nonzero(inside)[0]
+    if entry is None:
+        dist_ref = posture_distance(positions[frames[kept]], positions[reference])
+        entry = int(kept[np.argmin(dist_ref)])
     new_index = np.full(N0, -1)
-    new_index[keep_nodes] = np.arange(len(keep_nodes))
+    new_index[kept] = np.arange(len(kept))
     e_ok = inside[src] & inside[dst]
-    indptr, targets, costs, transition = _csr(len(keep_nodes), new_index[src[e_ok]], new_index[dst[e_ok]],
-                                              cost[e_ok], is_tr[e_ok])
-    seconds["graph"] = time.perf_counter() - t
-    seconds["total"] = time.perf_counter() - t0
-    kept = frames[keep_nodes]
-    return MotionGraph(frames=kept, indptr=indptr, targets=targets, costs=costs, transition=transition,
-                       positions=positions[kept].copy(), fps=motion.fps, reference_frame=reference,
-                       reference_posture=positions[reference].copy(),
-                       lead_in=lead_in, entry=int(new_index[entry_old]), d_threshold=d_threshold,
-                       min_gap=min_gap, min_back=min_back, kept_frames=N0, candidates=int(num_candidates),
-                       seconds=seconds)
+    pruned = csr(len(kept), new_index[src[e_ok]], new_index[dst[e_ok]], cost[e_ok], is_tr[e_ok])
+    return kept, pruned, frames[path], int(new_index[entry])

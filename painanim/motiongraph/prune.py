@@ -1,4 +1,10 @@
-"""Pruning a motion graph (paper §8.2): strongly connected components (iterative Tarjan)."""
+"""Pruning a motion graph (paper §8.2) to the part a walk can never dead-end in.
+
+The graph keeps its largest strongly connected component (iterative Tarjan); a walk
+that starts at a frame outside it enters it along the shortest path of the unpruned
+graph, its lead-in.  Edges are given as parallel arrays ``src[e] -> dst[e]`` over nodes
+``0 .. num_nodes-1``.
+"""
 
 from __future__ import annotations
 
@@ -66,3 +72,69 @@ def strongly_connected_components(num_nodes: int, src, dst) -> np.ndarray:
                         break
                 ncomp += 1
     return np.asarray(label, dtype=np.int64)
+
+
+def csr(num_nodes: int, src, dst, *edge_data) -> tuple:
+    """Edges sorted by ``(src, dst)`` as CSR: ``(indptr, dst, *edge_data)``, each sorted alike.
+
+    Node ``v``'s out-edges are ``indptr[v] .. indptr[v+1]-1``.  Does not mutate its inputs.
+    """
+    order = np.lexsort((dst, src))
+    indptr = np.searchsorted(src[order], np.arange(num_nodes + 1)).astype(np.int64)
+    return (indptr, dst[order]) + tuple(x[order] for x in edge_data)
+
+
+def largest_component(num_nodes: int, src, dst) -> np.ndarray:
+    """Bool mask ``(num_nodes,)`` of the largest strongly connected component.
+
+    A tie goes to the component holding the lowest node.  Does not mutate its inputs.
+    """
+    labels = strongly_connected_components(num_nodes, src, dst)
+    sizes = np.bincount(labels)
+    big = int(labels[np.nonzero(sizes[labels] == sizes.max())[0][0]])
+    return labels == big
+
+
+def _breadth_first_into(indptr, targets, start: int, inside) -> tuple:
+    """Breadth-first search from ``start`` that stops at the first node ``inside``.
+
+    Returns ``(parent, entry)``: each reached node's parent (``start`` is its own, -1
+    for nodes not reached) and the node inside that was reached, or None.
+    """
+    parent = np.full(len(inside), -1)
+    parent[start] = start
+    queue = [start]
+    while queue:
+        later = []
+        for v in queue:
+            for w in targets[indptr[v]:indptr[v + 1]].tolist():
+                if parent[w] < 0:
+                    parent[w] = v
+                    if inside[w]:
+                        return parent, w
+                    later.append(w)
+        queue = later
+    return parent, None
+
+
+def lead_in(num_nodes: int, src, dst, start: int, inside) -> tuple:
+    """The shortest path from node ``start`` into the nodes ``inside`` (a bool mask).
+
+    Returns ``(path, entry)``: the nodes from ``start`` up to the entry (excluded), as an
+    int64 array (empty when ``start`` is inside), and the entry node, or None when no
+    path leads in.  Does not mutate its inputs.
+    """
+    if inside[start]:
+        return np.zeros(0, np.int64), start
+    indptr, targets = csr(num_nodes, src, dst)
+    parent, entry = _breadth_first_into(indptr, targets, start, inside)
+    if entry is None:
+        return np.zeros(0, np.int64), None
+    path = []
+    v = parent[entry]
+    while True:
+        path.append(int(v))
+        if v == start:
+            break
+        v = parent[v]
+    return np.asarray(path[::-1], dtype=np.int64), entry

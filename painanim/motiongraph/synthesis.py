@@ -102,23 +102,35 @@ def blend_transitions(motion: Motion, frames, blend_frames: int, *,
     ``motion``.
     """
     frames = np.asarray(frames, dtype=np.int64)
-    n = len(frames)
-    F = motion.num_frames
     if root_settle_frames is None:
         root_settle_frames = max(1, int(round(ROOT_SETTLE_SECONDS * motion.fps)))
     b = max(1, int(blend_frames))
     settle = max(1, int(root_settle_frames))
-    rot_src, tr_src = motion.rotations, motion.translations
-    g_axes = list(motion.ground_axes)
-    src_root = motion.root_positions()[:, g_axes]
-    J = rot_src.shape[1]
-    ident = quat.identity((J,))
-
-    rot = rot_src[frames].copy()
-    tr = tr_src[frames].copy()
+    src_root = motion.root_positions()[:, list(motion.ground_axes)]
+    rot = motion.rotations[frames].copy()
+    tr = motion.translations[frames].copy()
     jumps = np.nonzero(frames[1:] != frames[:-1] + 1)[0] + 1
-    # Offsets per jump, in order, because a jump can fall inside the previous one's
-    # blend: the start pose is what the output would have shown next, offset included.
+    DQ, DT, DG = _jump_offsets(motion, src_root, frames, jumps, b, settle)
+    ground = np.zeros((len(frames), 2))
+    if len(jumps):
+        ground = _fade_offsets(rot, tr, jumps, DQ, DT, DG, b, settle)
+    _pin_root(motion, rot, tr, src_root[frames] + ground)
+    return motion.replace(skeleton=motion.skeleton.copy(), translations=tr, rotations=rot,
+                          warnings=list(motion.warnings))
+
+
+def _jump_offsets(motion: Motion, src_root: np.ndarray, frames: np.ndarray, jumps: np.ndarray, b: int,
+                  settle: int) -> tuple:
+    """The offsets a blend fades out at each jump: ``(DQ (K, J, 4), DT (K, J, 3), DG (K, 2))``.
+
+    Rotation, translation and ground-position offsets from the new run's first source
+    frame to the pose the output would have shown next.  In order, because a jump can
+    fall inside the previous one's blend (``b`` frames; ``settle`` for the ground): the
+    start pose is then what the output would have shown next, offset included.
+    """
+    rot_src, tr_src = motion.rotations, motion.translations
+    F, J = motion.num_frames, rot_src.shape[1]
+    ident = quat.identity((J,))
     DQ = np.empty((len(jumps), J, 4))
     DT = np.empty((len(jumps), J, 3))
     DG = np.empty((len(jumps), 2))
@@ -136,32 +148,48 @@ def blend_transitions(motion: Motion, frames, blend_frames: int, *,
         DQ[n_j] = quat.normalize(quat.mul(quat.mul(off_q, rot_src[c]), quat.conjugate(rot_src[s])))
         DT[n_j] = tr_src[c] + off_t - tr_src[s]
         DG[n_j] = src_root[c] + off_g - src_root[s]
+    return DQ, DT, DG
+
+
+def _fade_offsets(rot: np.ndarray, tr: np.ndarray, jumps: np.ndarray, DQ, DT, DG, b: int, settle: int) -> np.ndarray:
+    """Apply each jump's offsets (:func:`_jump_offsets`), faded out after it, in place.
+
+    ``rot`` and ``tr`` are the played local rotations and translations ``(n, J, ...)``,
+    modified in place over the ``b`` frames after each jump.  Returns the ground
+    offset ``(n, 2)`` of every output frame, faded out over ``settle`` frames.
+    """
+    n = len(rot)
     ground = np.zeros((n, 2))
-    if len(jumps):
-        seg = np.searchsorted(jumps, np.arange(n), side="right") - 1
-        has = seg >= 0
-        m = np.arange(n) - jumps[np.maximum(seg, 0)]
-        w = np.where(has, _fade(m, b), 0.0)
-        act = np.nonzero(w > 0)[0]
-        if len(act):
-            dq = DQ[seg[act]]
-            wa = np.broadcast_to(w[act, None], dq.shape[:2])
-            off = quat.slerp(np.broadcast_to(ident, dq.shape), dq, wa)
-            rot[act] = quat.normalize(quat.mul(off, rot[act]))
-            tr[act] += w[act, None, None] * DT[seg[act]]
-        wg = np.where(has, _fade(m, settle), 0.0)
-        ground[has] = wg[has, None] * DG[seg[has]]
-    # Pin the root-motion joint's ground position to the source's plus the carried
-    # offset, through its own translation (in its parent's frame), so a still joint
-    # above it (Bandai's joint_Root) stays still and stays the one that does not move.
+    seg = np.searchsorted(jumps, np.arange(n), side="right") - 1
+    has = seg >= 0
+    m = np.arange(n) - jumps[np.maximum(seg, 0)]
+    w = np.where(has, _fade(m, b), 0.0)
+    act = np.nonzero(w > 0)[0]
+    if len(act):
+        dq = DQ[seg[act]]
+        wa = np.broadcast_to(w[act, None], dq.shape[:2])
+        ident = quat.identity((rot.shape[1],))
+        off = quat.slerp(np.broadcast_to(ident, dq.shape), dq, wa)
+        rot[act] = quat.normalize(quat.mul(off, rot[act]))
+        tr[act] += w[act, None, None] * DT[seg[act]]
+    wg = np.where(has, _fade(m, settle), 0.0)
+    ground[has] = wg[has, None] * DG[seg[has]]
+    return ground
+
+
+def _pin_root(motion: Motion, rot: np.ndarray, tr: np.ndarray, ground: np.ndarray) -> None:
+    """Move the root-motion joint so its ground position is ``ground (n, 2)``, in place on ``tr``.
+
+    Through its own translation (in its parent's frame), so a still joint above it
+    (Bandai's joint_Root) stays still and stays the one that does not move.
+    """
+    g_axes = list(motion.ground_axes)
     hip = motion.hips_index()
     pos, grot = motion.replace(translations=tr, rotations=rot).forward_kinematics()
-    shift = np.zeros((n, 3))
-    shift[:, g_axes] = src_root[frames] + ground - pos[:, hip, g_axes]
+    shift = np.zeros((len(tr), 3))
+    shift[:, g_axes] = ground - pos[:, hip, g_axes]
     parent = motion.skeleton.parents[hip]
     tr[:, hip] += shift if parent < 0 else quat.rotate(quat.conjugate(grot[:, parent]), shift)
-    return motion.replace(skeleton=motion.skeleton.copy(), translations=tr, rotations=rot,
-                          warnings=list(motion.warnings))
 
 
 @dataclass
@@ -225,13 +253,8 @@ def synthesize_loop(motion: Motion, num_frames: int, first: int = None, last: in
     world = prepared.world if prepared is not None else motion.forward_kinematics()
     if speed_threshold is None:
         speed_threshold = default_speed_threshold(motion)
-    if prepared is not None and (first is None or last is None):
-        raise ValueError("synthesize_loop: 'prepared' needs the first and last it was made from")
-    if prepared is None and (first is None or last is None):
-        f0, l0 = longest_stationary_stretch(motion, search=search, search_seconds=search_seconds,
-                                            speed_threshold=speed_threshold, world=world)
-        first = f0 if first is None else first
-        last = l0 if last is None else last
+    first, last = _loop_range(motion, first, last, prepared is not None, search=search,
+                              search_seconds=search_seconds, speed_threshold=speed_threshold, world=world)
     seconds["stretch"] = time.perf_counter() - t0
 
     if prepared is None:
@@ -256,21 +279,10 @@ def synthesize_loop(motion: Motion, num_frames: int, first: int = None, last: in
     out.name = f"{motion.name} hurt loop" if motion.name else "hurt loop"
     seconds["blend"] = time.perf_counter() - t
 
-    jumps = np.nonzero(frames[1:] != frames[:-1] + 1)[0] + 1
-    trans = []
-    for k in jumps:
-        try:
-            c = graph.edge_cost(int(frames[k - 1]), int(frames[k]))
-        except KeyError:  # a jump inside the lead-in, from a node outside the component
-            c = float(posture_distance(positions[frames[k - 1]], positions[frames[k] - 1]))
-        trans.append((int(k), int(frames[k - 1]), int(frames[k]), c))
+    trans = _taken_transitions(graph, positions, frames)
     # Measured on the output itself (its last frame), without heading removal.
     plain = root_relative_positions(motion, world=world) if remove_heading else positions
-    goal = plain[sel.reference if end_frame is None else int(end_frame)]
-    # (The source's root-motion joint: a one-frame motion cannot tell which joint moves.)
-    last_pos = out.frames(num_frames - 1).world_positions()[0]
-    hip = motion.hips_index()
-    end_distance = float(posture_distance((last_pos - last_pos[hip])[body_joints(motion)], goal))
+    end_distance = _end_distance(motion, out, plain[sel.reference if end_frame is None else int(end_frame)])
     seconds["total"] = time.perf_counter() - t0
     report = LoopReport(
         nodes=graph.num_nodes, edges=graph.num_edges, transitions_used=len(trans),
@@ -284,3 +296,39 @@ def synthesize_loop(motion: Motion, num_frames: int, first: int = None, last: in
         speed_threshold=float(speed_threshold), blend_frames=int(blend_frames),
         figure_height=motion.figure_height())
     return out, report
+
+
+def _loop_range(motion: Motion, first, last, prepared: bool, **stretch) -> tuple:
+    """``(first, last)`` of the loop: as given, the missing ones from
+    :func:`longest_stationary_stretch` (``stretch`` are its keyword arguments).
+
+    Raises ValueError when a ``prepared`` loop graph comes without both.
+    """
+    if prepared and (first is None or last is None):
+        raise ValueError("synthesize_loop: 'prepared' needs the first and last it was made from")
+    if first is None or last is None:
+        f0, l0 = longest_stationary_stretch(motion, **stretch)
+        first = f0 if first is None else first
+        last = l0 if last is None else last
+    return first, last
+
+
+def _taken_transitions(graph: MotionGraph, positions: np.ndarray, frames: np.ndarray) -> list:
+    """``(output frame, from source frame, to source frame, cost)`` of every jump in ``frames``."""
+    jumps = np.nonzero(frames[1:] != frames[:-1] + 1)[0] + 1
+    trans = []
+    for k in jumps:
+        try:
+            c = graph.edge_cost(int(frames[k - 1]), int(frames[k]))
+        except KeyError:  # a jump inside the lead-in, from a node outside the component
+            c = float(posture_distance(positions[frames[k - 1]], positions[frames[k] - 1]))
+        trans.append((int(k), int(frames[k - 1]), int(frames[k]), c))
+    return trans
+
+
+def _end_distance(motion: Motion, out: Motion, goal: np.ndarray) -> float:
+    """Posture distance of the last frame of ``out`` to the root-relative posture ``goal``."""
+    last_pos = out.frames(out.num_frames - 1).world_positions()[0]
+    # (The source's root-motion joint: a one-frame motion cannot tell which joint moves.)
+    hip = motion.hips_index()
+    return float(posture_distance((last_pos - last_pos[hip])[body_joints(motion)], goal))
