@@ -1,4 +1,4 @@
-"""The stationary hurt loop (paper §8, algorithms.md section 5) on real mocap.
+"""The stationary hurt loop (paper §8, docs/design.md §5) on real mocap.
 
 Clips: the boxer's seated stretch after the hit (assimp Boxing_Toes, cm, 100 fps), the
 standing end of CMU 131_01 (CMU units, 120 fps) and the Bandai right-hand wave (cm,
