@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from ..painanim import pipeline
 from ..painanim.settings import PainSettings
 from . import nla, readback, scene
@@ -88,6 +90,7 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
         result = pipeline.make_it_hurt(walk, reaction, s)
     except (ValueError, KeyError) as exc:
         raise BakeError(str(exc)) from exc
+    check_finite(result)
     t1 = time.perf_counter()
     nla.write_layers(ob, rig, layers_for(result, output), frame_start=frame_start)
     t2 = time.perf_counter()
@@ -105,6 +108,18 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
                      f"(palm error {rep.palm_error_max * 100:.2f} cm, worst pop {rep.worst_pop_ratio:.2f}x, "
                      f"{t2 - t0:.2f} s)")
     return result
+
+
+def check_finite(result) -> None:
+    """BakeError, before anything is written, when the result holds a value that is not a
+    finite number: no NaN or inf ever reaches an action (docs/design.md §11)."""
+    for what, motion in (("result", result.motion), ("body stages", result.base_motion)):
+        for name in ("rotations", "translations"):
+            values = getattr(motion, name)
+            if not np.all(np.isfinite(values)):
+                frame, joint = (int(x) for x in np.argwhere(~np.isfinite(values))[0][:2])
+                raise BakeError(f"the bake's {what} has a non-finite {name[:-1]} at frame {frame} on "
+                                f"{motion.skeleton.names[joint]!r}; nothing was written")
 
 
 def _store(ob, result, frame_start: int) -> None:

@@ -393,3 +393,21 @@ def test_bake_shows_the_ranges_it_chose_and_locking_them_gives_the_same_bake(bl,
     p.use_loop_range = p.use_reaction_range = p.use_walk_range = True
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
     assert [(s.name, s.frame_start, s.frame_end) for s in p.stages] == stages
+
+
+def test_a_non_finite_result_is_refused_before_writing(bl):
+    """The guard in front of the bake's key writing: a NaN anywhere in the result is a
+    BakeError naming the frame and bone (a real result, one value made NaN)."""
+    from clips import read_clip
+
+    from painanim import pipeline
+
+    bake = bl.sub("operators.bake")
+    result = pipeline.make_it_hurt(read_clip("cmu/cmu_131_01_start_walk_stop.bvh"),
+                                   read_clip("assimp/boxing_hit_stagger_fall_getup.bvh"))
+    bake.check_finite(result)   # a real result passes
+    rot = result.motion.rotations.copy()
+    rot[17, 3, 2] = np.nan
+    result.motion = result.motion.replace(rotations=rot)
+    with pytest.raises(bake.BakeError, match=r"non-finite rotation at frame 17 on "):
+        bake.check_finite(result)
