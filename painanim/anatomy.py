@@ -13,7 +13,11 @@
   axis that follows ``up`` cyclically (Z for Y up, X for Z up, Y for X up), in radians
   in (-pi, pi]; turning by ``+h`` about ``+up`` (right-hand rule) takes that axis to
   ``forward``.  Blends align on it (:mod:`painanim.blend`), the hand's arc is laid out
-  in it (:mod:`painanim.reach`).
+  in it (:mod:`painanim.reach`).  :func:`pelvis_heading` is another measure, kept
+  apart: the posture distance's (:mod:`painanim.motiongraph`), from the root-motion
+  joint's rotation alone and up to a constant; beyond that constant the two differ by
+  up to 9 degrees on the CMU walk, so neither can stand in for the other without
+  changing results.
 * **Body axes.**  :func:`body_axes`: forward, left and up seen from a joint's frame,
   measured on the motion (facing and up axis averaged over the clip, weighted towards
   upright frames): what "behind the head" or "the palm side" means in a bone's frame
@@ -244,6 +248,37 @@ def heading(motion: Motion, hips=None, rolemap=None, world=None, window: int = 0
     fwd = facing(motion, hips, rolemap, world, window)
     e1, e2, _ = ground_basis(motion)
     return np.arctan2(fwd @ e2, fwd @ e1)
+
+
+def pelvis_heading(motion: Motion, world_rot: np.ndarray) -> np.ndarray:
+    """Heading ``(F,)`` of the pelvis about ``up``, up to one constant per motion.
+
+    The pelvis frame carries the rest-pose vectors from the hips to the joints below
+    them; the one that stays most horizontal over the clip (a hip joint, a shoulder)
+    is projected on the ground plane, and its angle is measured counter-clockwise
+    about ``up`` from the axis after ``up`` (X for Z up, Z for Y up).  Rest vectors,
+    unlike the hips' local axes, turn with the figure when a motion is rotated
+    (``space.transform``), so a turned copy of a motion gets the same headings plus
+    the turn.  ``world_rot``: the motion's world rotations ``(F, J, 4)``.
+
+    Not :func:`heading` (see the module docstring): it reads no role and no joint
+    position, and its zero is arbitrary, which suits the posture distance
+    (:mod:`painanim.motiongraph`): it only compares a motion's frames with each other.
+    """
+    hip = motion.hips_index()
+    rest = motion.skeleton.rest_positions()
+    below = [j for j in body_joints(motion) if j != hip]
+    vecs = rest[below] - rest[hip]
+    length = np.linalg.norm(vecs, axis=-1)
+    ok = length > 1e-6 * max(figure_height(motion), 1e-300)
+    u = motion.up_index
+    if not ok.any():
+        return np.zeros(len(world_rot))
+    vecs = vecs[ok] / length[ok, None]
+    w = quat.rotate(world_rot[:, hip, None, :], vecs[None])  # (F, K, 3)
+    k = int(np.argmin(np.abs(w[..., u]).mean(axis=0)))
+    a, b = (u + 1) % 3, (u + 2) % 3
+    return np.arctan2(w[:, k, b], w[:, k, a])
 
 
 # -- body axes ------------------------------------------------------------------------------------

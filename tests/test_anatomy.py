@@ -68,3 +68,15 @@ def test_figures_are_motions_or_skeletons():
         anatomy.palm_point(m.rotations)
     # A Motion measures the body on its frames, a Skeleton on its rest pose.
     assert not np.array_equal(anatomy.palm_point(m), anatomy.palm_point(m.skeleton))
+
+
+def test_pelvis_heading_is_a_measure_of_its_own():
+    from painanim.motiongraph import distance
+
+    m = _read(CLIPS["cmu"])
+    pos, rot = m.forward_kinematics()
+    d = np.unwrap(anatomy.heading(m, world=(pos, rot))) - np.unwrap(anatomy.pelvis_heading(m, rot))
+    d = (d - np.median(d) + np.pi) % (2.0 * np.pi) - np.pi
+    # Not the thighs' heading plus a constant: neither can stand in for the other.
+    assert 5.0 < np.degrees(np.abs(d).max()) < 20.0
+    assert distance.pelvis_heading is anatomy.pelvis_heading and distance.body_joints is anatomy.body_joints

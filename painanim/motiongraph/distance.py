@@ -13,45 +13,11 @@ from __future__ import annotations
 import numpy as np
 
 from .. import quat
+from ..anatomy import body_joints, pelvis_heading  # the body's knowledge (docs/design.md §8)
 from ..motion import Motion
 from .defaults import BLOCK_BYTES
 
 # -- posture distance (§8.1) ----------------------------------------------------------------
-
-def body_joints(motion: Motion) -> list:
-    """The joints that make up the figure: the root-motion joint and everything below it.
-
-    A still joint above the hips (Bandai's ``joint_Root``) is not part of the posture.
-    """
-    return motion.skeleton.descendants(motion.hips_index())
-
-
-def _heading_angles(motion: Motion, world_rot: np.ndarray) -> np.ndarray:
-    """Heading ``(F,)`` of the pelvis about ``up``, up to one constant per motion.
-
-    The pelvis frame carries the rest-pose vectors from the hips to the joints below
-    them; the one that stays most horizontal over the clip (a hip joint, a shoulder)
-    is projected on the ground plane, and its angle is measured counter-clockwise
-    about ``up`` from the axis after ``up`` (X for Z up, Z for Y up).  Rest vectors,
-    unlike the hips' local axes, turn with the figure when a motion is rotated
-    (``space.transform``), so a turned copy of a motion gets the same headings plus
-    the turn.
-    """
-    hip = motion.hips_index()
-    rest = motion.skeleton.rest_positions()
-    below = [j for j in body_joints(motion) if j != hip]
-    vecs = rest[below] - rest[hip]
-    length = np.linalg.norm(vecs, axis=-1)
-    ok = length > 1e-6 * max(motion.figure_height(), 1e-300)
-    u = motion.up_index
-    if not ok.any():
-        return np.zeros(len(world_rot))
-    vecs = vecs[ok] / length[ok, None]
-    w = quat.rotate(world_rot[:, hip, None, :], vecs[None])  # (F, K, 3)
-    k = int(np.argmin(np.abs(w[..., u]).mean(axis=0)))
-    a, b = (u + 1) % 3, (u + 2) % 3
-    return np.arctan2(w[:, k, b], w[:, k, a])
-
 
 def root_relative_positions(motion: Motion, *, remove_heading: bool = False, world=None) -> np.ndarray:
     """Root-relative body-joint positions ``(F, Jb, 3)`` for :func:`posture_distance`.
@@ -66,7 +32,7 @@ def root_relative_positions(motion: Motion, *, remove_heading: bool = False, wor
     hip = motion.hips_index()
     rel = (pos - pos[:, hip:hip + 1])[:, body_joints(motion)]
     if remove_heading:
-        theta = _heading_angles(motion, rot)
+        theta = pelvis_heading(motion, rot)
         q = quat.from_axis_angle(motion.up_vector, -theta)
         rel = quat.rotate(q[:, None, :], rel)
     return rel
