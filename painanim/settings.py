@@ -125,7 +125,7 @@ class PainSettings:
         None, "number", label="Head Radius", section="impact", unit="length",
         min=1.0e-4, max=MAX_LENGTH, soft_min=0.01, soft_max=1.0, custom=0.1,
         switch=("use_head_radius", "Custom Head Radius"),
-        auto="from the head bone's End Site or the figure's height",
+        auto="the larger of half the head bone's End Site and 5.5 % of the body's rest height",
         description="Radius of the head: the automatic impact point lies on its back" + _LENGTH)
     hand: str = setting(
         "right", "choice", label="Hand", section="impact", items=HAND_ITEMS,
