@@ -10,32 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_bvh import GOOD  # the same valid two-joint clip (its lines are numbered there)
 
 from painanim import bvh
-
-GOOD = (
-    "HIERARCHY\n"                                                                 # 1
-    "ROOT Hips\n"                                                                 # 2
-    "{\n"                                                                         # 3
-    "\tOFFSET 0 0 0\n"                                                            # 4
-    "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"  # 5
-    "\tJOINT Chest\n"                                                             # 6
-    "\t{\n"                                                                       # 7
-    "\t\tOFFSET 0 10 0\n"                                                         # 8
-    "\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n"                              # 9
-    "\t\tEnd Site\n"                                                              # 10
-    "\t\t{\n"                                                                     # 11
-    "\t\t\tOFFSET 0 5 0\n"                                                        # 12
-    "\t\t}\n"                                                                     # 13
-    "\t}\n"                                                                       # 14
-    "}\n"                                                                         # 15
-    "MOTION\n"                                                                    # 16
-    "Frames: 3\n"                                                                 # 17
-    "Frame Time: 0.0333333\n"                                                     # 18
-    "0 90 0 0 0 0 10 0 0\n"                                                       # 19
-    "1 90 0 5 0 0 20 0 0\n"                                                       # 20
-    "2 90 0 9 0 0 30 0 0\n"                                                       # 21
-)
 
 
 def with_line(n, new):
