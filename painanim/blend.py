@@ -180,6 +180,12 @@ def transform_root(motion: Motion, move: Alignment) -> Motion:
     return motion.replace(skeleton=sk.copy(), translations=t, rotations=q, warnings=list(motion.warnings))
 
 
+def translate(motion: Motion, offset) -> Motion:
+    """``motion`` moved by the world vector ``offset`` (:func:`transform_root` with no
+    turn; new Motion)."""
+    return transform_root(motion, Alignment(quat.identity(), np.zeros(3), np.asarray(offset, dtype=float)))
+
+
 def align(b_motion: Motion, frame_b: int, a_motion: Motion, frame_a: int, mode: str = "ground",
           hips=None, rolemap=None, heading_window: int = 0) -> Motion:
     """A copy of B moved so that frame ``frame_b`` lines up with A's ``frame_a`` (§6.1).

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import roles
-from .blend import Alignment, transform_root
+from .blend import translate
 from .motion import Motion
 
 STANCE_SPEED = 0.4    # a foot point slower than this (m/s, 1.7 m body) is planted
@@ -60,4 +60,4 @@ def lift(motion: Motion, offset: float) -> Motion:
     """``motion`` moved by ``offset`` along its up axis (new Motion)."""
     move = np.zeros(3)
     move[motion.up_index] = offset
-    return transform_root(motion, Alignment(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), move))
+    return translate(motion, move)

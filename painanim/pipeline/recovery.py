@@ -68,5 +68,4 @@ def build(ctx: Context, impact: Impact, loop: HurtLoop) -> Recovery:
     offset = np.zeros(3)
     end_pos = loop.part.motion.frames(loop.part.num_frames - 1).world_positions()[0, hip]
     offset[g_axes] = (end_pos - R_al.frames(s_end, s_end + 1).world_positions()[0, hip])[g_axes]
-    moved = _blend.transform_root(rec, _blend.Alignment(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), offset))
-    return Recovery(StagePart("recovery", moved, sources), k, int(src[0]), int(src[-1]))
+    return Recovery(StagePart("recovery", _blend.translate(rec, offset), sources), k, int(src[0]), int(src[-1]))
