@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import roles
+from . import anatomy, roles
 from .motion import Motion
 
 KINDS = ("hit", "push", "fall", "get_up", "settled")
@@ -109,25 +109,10 @@ def _derivative(x: np.ndarray, fps: float) -> np.ndarray:
     return np.gradient(x, axis=0) * fps if len(x) > 1 else np.zeros_like(x)
 
 
-def _body_axes(p: np.ndarray, rm, skeleton, up: np.ndarray) -> tuple:
-    """Unit ground-plane forward and left ``(F, 3)`` from the thighs (else the shoulders)."""
-    pairs = (("thigh_l", "thigh_r"), ("upper_arm_l", "upper_arm_r"))
-    for a, b in pairs:
-        ja, jb = rm.index(a, skeleton), rm.index(b, skeleton)
-        if ja is not None and jb is not None:
-            left = p[:, ja] - p[:, jb]
-            break
-    else:
-        left = np.tile(np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0]), (len(p), 1))
-    left = left - (left @ up)[:, None] * up
-    n = np.linalg.norm(left, axis=1, keepdims=True)
-    left = np.where(n > 1e-12, left / np.maximum(n, 1e-12), 0.0)
-    return np.cross(left, up), left
-
-
 def signals(motion: Motion, world=None) -> Signals:
     """The :class:`Signals` of ``motion`` (``world`` may pass its forward kinematics)."""
-    p = motion.world_positions() if world is None else world[0]
+    world = motion.forward_kinematics() if world is None else world
+    p = world[0]
     fps = float(motion.fps)
     sk = motion.skeleton
     rm = roles.detect(sk)
@@ -149,7 +134,8 @@ def signals(motion: Motion, world=None) -> Signals:
     head_acc = _derivative(_derivative(rel, fps), fps)
     step = np.linalg.norm(np.diff(p, axis=0), axis=-1).mean(axis=1) * fps / height
     speed = _smooth(np.concatenate((step[:1], step)) if len(step) else np.zeros(len(p)), max(1, int(0.25 * fps)))
-    forward, left = _body_axes(p, rm, sk, up)
+    forward = anatomy.facing(motion, rolemap=rm, world=world)
+    left = np.cross(up, forward)
     return Signals(fps, height, (p[:, head, u] - floor) / height, speed, pelvis_acc, pelvis, rel, head_acc, forward,
                    left)
 
