@@ -7,9 +7,9 @@ the order of ``modules`` and in reverse, and errors propagate.  The batch comman
 
 import bpy
 
-from . import ops_import, ops_pain, props
+from . import markers, ops_import, ops_pain, props
 
-modules = (props, ops_import, ops_pain)
+modules = (props, ops_import, ops_pain, markers)
 _cli_handle = None
 
 

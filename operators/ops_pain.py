@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import bake, keys, nla, props, scene
+from . import bake, keys, markers, nla, props, scene
 from .rig import rig_from_armature
 
 REGION_ITEMS = (
@@ -67,6 +67,7 @@ class PAINANIM_OT_bake_pain(bpy.types.Operator):
             wm.progress_update(1)
             bake.bake_pain(context, ob, p.walk_action, p.reaction_action, settings, output=p.output_mode,
                            frame_start=p.frame_start, fit_scene_range=p.fit_scene_range, report=self.report)
+            markers.mark_stages(context.scene, ob)
             wm.progress_update(3)
         except (bake.BakeError, ValueError) as exc:
             return _fail(self, exc)
@@ -94,6 +95,7 @@ class PAINANIM_OT_clear_pain(bpy.types.Operator):
     def execute(self, context):
         ob = _armature(context)
         counts = nla.clear_owned(ob)
+        markers.clear_markers(context.scene, ob)
         ob.painanim.stages.clear()
         ob.painanim.last_report = ""
         self.report({"INFO"}, f"Removed {counts['tracks']} PainAnim tracks and {counts['actions']} actions")

@@ -178,10 +178,14 @@ class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
         layout.operator("painanim.bake_pain", text="Bake Pain", icon="RENDER_ANIMATION")
         if len(p.stages):
             box = layout.box()
-            box.label(text="Stages", icon="SEQUENCE")
+            box.label(text="Stages (click to go there)", icon="SEQUENCE")
+            frame = bpy.context.scene.frame_current
             for st in p.stages:
                 row = box.row()
-                row.label(text=st.name.replace("_", " "))
+                op = row.operator("painanim.jump_to_stage", text=st.name.replace("_", " ").capitalize(),
+                                  icon="MARKER_HLT" if st.frame_start <= frame <= st.frame_end else "MARKER",
+                                  emboss=False)
+                op.frame, op.stage = st.frame_start, st.name
                 row.label(text=f"{st.frame_start} - {st.frame_end}")
         rep = p.last_bake()
         if rep is not None:

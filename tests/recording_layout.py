@@ -3,9 +3,23 @@ notes): it records what is drawn and checks that every drawn property and operat
 exists, so a panel can be drawn in a test against the real registered properties."""
 
 
+class OperatorProperties:
+    """What ``layout.operator`` returns: setting a property the operator lacks fails;
+    the values set are kept in ``values``."""
+
+    def __init__(self, rna):
+        object.__setattr__(self, "values", {})
+        object.__setattr__(self, "_rna", rna)
+
+    def __setattr__(self, name, value):
+        assert name in self._rna.properties, f"operator {self._rna.identifier} has no property {name!r}"
+        self.values[name] = value
+
+
 class RecordingLayout:
-    """Records ``(kind, data, name)`` for each ``prop``/``prop_search``, ``("label", text)``
-    and ``("operator", idname)``; every child layout shares the parent's log."""
+    """Records ``(kind, data, name)`` for each ``prop``/``prop_search``, ``("label", None,
+    text)`` and ``("operator", properties, idname)``; every child layout shares the
+    parent's log."""
 
     def __init__(self, bpy, log=None):
         self._bpy = bpy
@@ -30,8 +44,10 @@ class RecordingLayout:
 
     def operator(self, idname, **kw):
         mod, op = idname.split(".")
-        getattr(getattr(self._bpy.ops, mod), op).get_rna_type()   # raises if missing
-        self.log.append(("operator", None, idname))
+        rna = getattr(getattr(self._bpy.ops, mod), op).get_rna_type()   # raises if missing
+        props = OperatorProperties(rna)
+        self.log.append(("operator", props, idname))
+        return props
 
     def separator(self, **kw):
         pass
