@@ -4,9 +4,13 @@ The foot points are each foot's ankle, toe joint and toe tip (End Site), found b
 role.  :func:`floor_height` is the height of a clip's floor: where its lowest foot point
 rests in stance.  :func:`lift` moves a clip up or down (onto another
 clip's floor, so two clips blended into one another stand on one floor).
+:func:`foot_contacts` tells, frame by frame, which feet are planted, by the heel (the
+ankle) and by the toe (the toe joint or its tip), separately.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -15,6 +19,17 @@ from .blend import translate
 from .motion import Motion
 
 STANCE_SPEED = 0.4    # a foot point slower than this (m/s, 1.7 m body) is planted
+# Foot contacts (:func:`foot_contacts`), for a 1.7 m body: a point lands when it comes
+# within CONTACT_HEIGHT of its planted height and slower than CONTACT_SPEED; it stays
+# planted until it rises RELEASE_HEIGHT above it or moves faster than RELEASE_SPEED.
+CONTACT_HEIGHT = 0.03      # m
+RELEASE_HEIGHT = 0.05      # m
+CONTACT_SPEED = 0.6        # m/s
+RELEASE_SPEED = 0.9        # m/s
+CONTACT_MIN_SECONDS = 0.1  # shorter contacts are dropped
+CONTACT_GAP_SECONDS = 0.05  # shorter breaks inside a contact are closed
+FLAT_HEIGHT = 0.02         # a foot is flat on the floor: its lowest point this near it ...
+FLAT_SPEED = 0.2           # ... and all its points this slow (how planted heights are measured)
 
 
 def foot_points(motion: Motion, world=None) -> np.ndarray:
@@ -61,3 +76,110 @@ def lift(motion: Motion, offset: float) -> Motion:
     move = np.zeros(3)
     move[motion.up_index] = offset
     return translate(motion, move)
+
+
+@dataclass(frozen=True)
+class FootContacts:
+    """Which feet are planted, frame by frame (:func:`foot_contacts`).
+
+    heel, toe  ``(F, 2)`` bool, columns left and right: the heel (ankle joint) and the
+               toe (toe joint, or its tip) planted
+    ankles, toes  ``(2,)`` joint indices (left, right) of the ankles and toe joints (-1:
+               the skeleton has no toe joint on that side; its toe is never planted)
+    levels     ``(2, 2)`` the planted height above the floor of (heel, toe), per side
+    floor      the clip's floor (:func:`floor_height`)
+    """
+
+    heel: np.ndarray
+    toe: np.ndarray
+    ankles: np.ndarray
+    toes: np.ndarray
+    levels: np.ndarray
+    floor: float
+
+    @property
+    def planted(self) -> np.ndarray:
+        """``(F, 2)``: the foot is planted (heel or toe)."""
+        return self.heel | self.toe
+
+
+def _hysteresis(on: np.ndarray, stay: np.ndarray) -> np.ndarray:
+    """True from a frame where ``on`` (and ``stay``) holds through the frames where
+    ``stay`` holds: a contact starts on ``on`` and lasts while ``stay``."""
+    idx = np.arange(len(on))
+    last_on = np.maximum.accumulate(np.where(on & stay, idx, -1))
+    last_break = np.maximum.accumulate(np.where(~stay, idx, -1))
+    return last_on > last_break
+
+
+def _clean_runs(mask: np.ndarray, min_len: int, max_gap: int) -> np.ndarray:
+    """``mask`` with breaks of up to ``max_gap`` frames between two runs closed, then
+    runs shorter than ``min_len`` frames dropped (new array)."""
+    from .motiongraph import runs
+
+    out = mask.copy()
+    starts, stops = runs(~out)
+    for a, b in zip(starts, stops):
+        if 0 < a and b < len(out) and b - a <= max_gap:
+            out[a:b] = True
+    starts, stops = runs(out)
+    for a, b in zip(starts, stops):
+        if b - a < min_len:
+            out[a:b] = False
+    return out
+
+
+def foot_contacts(motion: Motion, world=None) -> FootContacts:
+    """Foot contacts of ``motion``, the heel and the toe of each foot apart
+    (docs/design.md §8).
+
+    Each foot point (ankle; toe joint, or its End Site tip when it has one) is measured
+    above the clip's floor (:func:`floor_height`) against its planted height (its median
+    height over the frames where its foot is flat on the floor: lowest point within
+    ``FLAT_HEIGHT``, every point slower than ``FLAT_SPEED``; the 5th percentile if the
+    foot never is).  With hysteresis, a point lands when it is within ``CONTACT_HEIGHT``
+    of that height and slower than ``CONTACT_SPEED`` (3-D), and stays planted until it
+    rises ``RELEASE_HEIGHT`` above it or moves faster than ``RELEASE_SPEED``; contacts
+    shorter than ``CONTACT_MIN_SECONDS`` are dropped and breaks shorter than
+    ``CONTACT_GAP_SECONDS`` closed.  Heights and speeds are for a 1.7 m body, scaled to
+    the figure (``anatomy.figure_height``).  ``world`` may pass
+    ``motion.forward_kinematics()``.  Raises ValueError when the skeleton has no feet
+    by role.  Does not mutate ``motion``.
+    """
+    from . import quat
+
+    sk = motion.skeleton
+    rm = roles.detect(sk)
+    ankles = [rm.index(f"foot_{s}", sk) for s in "lr"]
+    if any(a is None for a in ankles):
+        raise ValueError(f"the skeleton of {motion.name!r} has no left and right foot by role")
+    toes = [rm.index(f"toe_{s}", sk) for s in "lr"]
+    world = motion.forward_kinematics() if world is None else world
+    pos, rot = world
+    floor = floor_height(motion, world)
+    scale = motion.figure_height() / 1.7
+    u, fps, n = motion.up_index, motion.fps, motion.num_frames
+    min_len = max(1, int(round(CONTACT_MIN_SECONDS * fps)))
+    max_gap = int(round(CONTACT_GAP_SECONDS * fps))
+    heel, toe = np.zeros((n, 2), dtype=bool), np.zeros((n, 2), dtype=bool)
+    levels = np.zeros((2, 2))
+    for side, (a, t) in enumerate(zip(ankles, toes)):
+        pts = [pos[:, a]] if t is None else [pos[:, a], pos[:, t]]
+        if t is not None and not np.isnan(sk.end_sites[t]).any():
+            pts.append(pos[:, t] + quat.rotate(rot[:, t], sk.end_sites[t]))
+        P = np.stack(pts, axis=1)
+        z = P[..., u] - floor
+        speed = np.linalg.norm(np.gradient(P, axis=0), axis=-1) * fps if n > 1 else np.zeros(z.shape)
+        flat = (z.min(axis=1) < FLAT_HEIGHT * scale) & (speed.max(axis=1) < FLAT_SPEED * scale)
+        level = np.median(z[flat], axis=0) if flat.sum() >= min_len else np.percentile(z, 5, axis=0)
+        on = (z < level + CONTACT_HEIGHT * scale) & (speed < CONTACT_SPEED * scale)
+        stay = (z < level + RELEASE_HEIGHT * scale) & (speed < RELEASE_SPEED * scale)
+        planted = [_clean_runs(_hysteresis(on[:, i], stay[:, i]), min_len, max_gap) for i in range(P.shape[1])]
+        heel[:, side] = planted[0]
+        if t is not None:
+            # the toe: its joint or its tip, whichever is planted (the lower of the two levels)
+            toe[:, side] = np.logical_or.reduce(planted[1:])
+            levels[side] = level[0], level[1:].min()
+        else:
+            levels[side] = level[0], np.nan
+    return FootContacts(heel, toe, np.array(ankles), np.array([-1 if t is None else t for t in toes]), levels, floor)

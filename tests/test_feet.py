@@ -1,0 +1,91 @@
+"""Feet (docs/design.md §8): foot contacts on the shared walks, planted feet in the result.
+
+Real clips (tests/data), at the output rate (30 fps) and at their own.
+"""
+
+import numpy as np
+import pytest
+from clips import read_clip
+
+from painanim import contacts, resample, space
+from painanim.motiongraph import runs
+from painanim.pipeline.walk import steady_start, walking_range
+
+WALKS = {"cmu": "cmu/cmu_131_01_start_walk_stop.bvh", "bandai_normal": "bandai/bandai_d2_walk_normal.bvh",
+         "bandai_tired": "bandai/bandai_d1_walk_tired.bvh", "bandai_exhausted": "bandai/bandai_d2_walk_exhausted.bvh"}
+BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
+
+
+def _walk(name, fps=30):
+    m = space.to_blender(read_clip(WALKS[name]))
+    return resample.resample(m, fps) if fps else m
+
+
+def _steady(m):
+    first, last = walking_range(m)
+    return steady_start(m, first, last), last
+
+
+@pytest.mark.parametrize("name", list(WALKS))
+def test_steps_alternate_and_stance_is_a_walks_share(name):
+    m = _walk(name)
+    c = contacts.foot_contacts(m)
+    a, b = _steady(m)
+    planted = c.planted[a:b + 1]
+    landings, shares = [], []
+    for side in range(2):
+        starts, _ = runs(planted[:, side])
+        starts = starts[starts > 0]  # a stance already under way at the start is no landing
+        landings += [(int(f), side) for f in starts]
+        shares += [planted[x:y, side].mean() for x, y in zip(starts[:-1], starts[1:])]
+    landings.sort()
+    order = [side for _, side in landings]
+    assert len(order) >= 4, f"{name}: only {len(order)} steps"
+    assert all(x != y for x, y in zip(order, order[1:])), f"{name}: steps {order} do not alternate"
+    share = float(np.median(shares))
+    assert 0.5 <= share <= 0.68, f"{name}: stance is {share:.2f} of a gait cycle"
+    # a foot is planted by its heel or its toe; both are seen
+    assert c.heel[a:b + 1].any(axis=0).all() and c.toe[a:b + 1].any(axis=0).all()
+    # at least one foot is down most of the time (a walk has no flight phase)
+    assert planted.any(axis=1).mean() > 0.9
+
+
+@pytest.mark.parametrize("name", list(WALKS))
+def test_planted_points_stay_put_and_free_ones_move(name):
+    m = _walk(name)
+    c = contacts.foot_contacts(m)
+    pos = m.world_positions()
+    for side in range(2):
+        ankle = pos[:, c.ankles[side]]
+        speed = np.linalg.norm(np.gradient(ankle, axis=0), axis=-1) * m.fps
+        scale = m.figure_height() / 1.7
+        assert np.median(speed[c.heel[:, side]]) < 0.15 * scale
+        assert np.median(speed[~c.planted[:, side]]) > 1.0 * scale
+        lift = ankle[:, 2] - c.floor
+        assert np.percentile(lift[c.heel[:, side]], 95) < c.levels[side, 0] + contacts.RELEASE_HEIGHT * scale
+
+
+def test_contacts_do_not_depend_on_space_unit_or_rate():
+    """File space (Y up, the clip's unit) and Blender space (Z up, metres) give the same
+    contacts; the clip's own 120 fps gives them at the same times as 30 fps, within a frame."""
+    raw = read_clip(WALKS["cmu"])
+    a = contacts.foot_contacts(resample.resample(raw, 30))
+    b = contacts.foot_contacts(_walk("cmu"))
+    np.testing.assert_array_equal(a.heel, b.heel)
+    np.testing.assert_array_equal(a.toe, b.toe)
+    fast = contacts.foot_contacts(_walk("cmu", None))
+    slow = b.planted
+    coarse = fast.planted[::4][:len(slow)]
+    assert (coarse != slow).mean() < 0.05
+
+
+def test_the_reaction_clip_has_contacts_and_inputs_are_not_mutated():
+    m = resample.resample(space.to_blender(read_clip(BOXING)), 30)
+    before = m.rotations.copy(), m.translations.copy()
+    c = contacts.foot_contacts(m)
+    np.testing.assert_array_equal(before[0], m.rotations)
+    np.testing.assert_array_equal(before[1], m.translations)
+    assert c.heel.shape == (m.num_frames, 2) and c.toe.shape == (m.num_frames, 2)
+    # the boxer stands, steps, falls and sits: mostly planted, never all the time
+    share = c.planted.mean(axis=0)
+    assert np.all((share > 0.6) & (share < 0.98))
