@@ -597,11 +597,18 @@ def write(motion: Motion, path) -> None:
     for j in range(1, J):
         if skel.parents[j] >= 0:
             children[skel.parents[j]].append(j)
-    columns = []  # (joint, kind)
-    orders = []
-    for j in range(J):
-        order = skel.rot_orders[j] or "ZXY"
-        orders.append(order)
+    # The file lists joints depth first; the data columns must follow that order even when
+    # the skeleton's own order is another valid one (children appended after other joints).
+    dfs = []
+    stack = [int(r) for r in np.nonzero(skel.parents < 0)[0]][::-1]
+    while stack:
+        j = stack.pop()
+        dfs.append(j)
+        stack.extend(children[j][::-1])
+    columns = []  # (joint, kind), in file order
+    orders = [skel.rot_orders[j] or "ZXY" for j in range(J)]
+    for j in dfs:
+        order = orders[j]
         if layout is not None and layout[j] and skel.rot_orders[j]:
             kinds = list(layout[j])
         else:

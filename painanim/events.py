@@ -292,7 +292,8 @@ def choose(events: list, fps: float) -> tuple:
 
     Of the hits and pushes that strike a standing body, the first whose recovery is in
     the clip: a fall follows within ``FALL_AFTER_SECONDS`` and the body gets up again,
-    or it settles standing.  Else the first that a fall follows; else the first fall."""
+    or it settles standing.  Else the first that a fall follows; else the first fall;
+    else the strongest (a short hit clip that ends mid-stagger)."""
     jolts = _standing_jolts(events, fps)
     falls = [e for e in events if e.kind == "fall"]
     ups = [e for e in events if e.kind == "get_up"]
@@ -313,6 +314,10 @@ def choose(events: list, fps: float) -> tuple:
     for i, e in enumerate(events):
         if e.kind == "fall":
             return i, f"the first fall ({e.first / fps:.2f} s): no blow found before it"
+    if jolts:
+        i, e = max(jolts, key=lambda ie: ie[1].strength)
+        return i, f"the strongest {e.kind} ({e.peak / fps:.2f} s); the clip ends before the body has settled " \
+                  f"(a short reaction: the hurt loop replays its end)"
     return None, "no hit, push or fall found in the clip"
 
 

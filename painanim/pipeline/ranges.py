@@ -157,14 +157,19 @@ def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, wor
     else:
         start = r_first + int(round(1.0 * fps)) if r_first is not None else (earliest or None)
         if rest_from is not None:
-            start = max(start or 0, min(rest_from, r_last - 1))
+            # from where the body may come to rest, but never less than a tail's length
+            # (a short hit that ends mid-stagger loops its last seconds)
+            tail = int(round(LOOP_TAIL_SECONDS * fps))
+            start = max(start or 0, min(rest_from, r_last + 1 - tail))
         l_first, l_last, kind = _loop_material(R, (start, r_last + 1), fps, world)
     if r_first is None and kind == "settled tail" and event is not None:
         r_first = max(earliest, event.first)   # a short reaction: the event is the hit
     if r_first is None:
         r_first = detect_hit(R, l_first, world, earliest)
-    if kind == "settled tail" and l_first <= r_first + blend:
-        l_first = r_first + blend + 1   # the blend into the reaction comes first: a shorter tail
+    if kind != "given" and l_first <= r_first + blend:
+        # The blend into the reaction comes first: a shorter tail or stretch (a clip that is
+        # still from its first frame, with no hit found, loops after the blend).
+        l_first = r_first + blend + 1
     if not (r_first < l_first < l_last <= r_last):
         name = "loop_range" if s.loop_range is not None else "reaction_range"
         raise ValueError(f"setting {name!r}: the loop range must lie after the hit and inside the reaction "

@@ -1,0 +1,144 @@
+"""Reaction clips on the skeletons users bring (docs/design.md §1, §5, §10).
+
+Mixamo exports (``mixamorig:`` names, six channels on every joint, ``HeadTop_End`` and eye
+joints, a tab after ``Frames:``) built from the real boxing and LaFAN1 clips, a mirrored
+(left-handed) boxing take, and LaFAN1 as the output skeleton.  Each must give the same
+reaction as the clip it comes from: the same events, the struck side mirrored where the
+clip is, a timeline whose stages tile the result and that ends in the walk.
+"""
+
+import numpy as np
+import pytest
+from clips import read_clip
+from skeleton_fixtures import as_mixamo, mirrored, mixamo_name
+
+from painanim import bvh, events, pipeline, resample
+from painanim.settings import PainSettings
+
+BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
+FALLS = "lafan1/fallAndGetUp3_subject1.bvh"
+CMU = "cmu/cmu_131_01_start_walk_stop.bvh"
+BANDAI = "bandai/bandai_d2_walk_normal.bvh"
+
+
+@pytest.fixture(scope="module")
+def mixamo_boxing(tmp_path_factory):
+    return as_mixamo(read_clip(BOXING), tmp_path_factory.mktemp("mixamo") / "boxing.bvh")
+
+
+def _complete(r):
+    """The timeline checks every reaction must pass."""
+    rep, F = r.report, r.motion.num_frames
+    body = [s for s in r.stages if s[0] in pipeline.BODY_STAGES]
+    assert [s[0] for s in body] == list(pipeline.BODY_STAGES)
+    assert body[0][1] == 0 and body[-1][2] == F - 1
+    assert all(b[1] == a[2] + 1 for a, b in zip(body, body[1:])), body
+    height = r.motion.figure_height()
+    assert rep.bone_length_error < 1e-6 * height
+    assert rep.final_walk_frames > 0 and rep.final_walk_error < 1e-6 * height
+    assert rep.palm_error_max < 0.01 * height
+    assert np.all(np.isfinite(r.motion.rotations)) and np.all(np.isfinite(r.motion.translations))
+
+
+def test_a_mixamo_file_reads_as_the_clip_it_was_made_from(mixamo_boxing, tmp_path):
+    text = (tmp_path / "b.bvh")
+    as_mixamo(read_clip(BOXING), text)
+    head = text.read_text()
+    assert f"\nFrames:\t{read_clip(BOXING).num_frames}\n" in head and "JOINT mixamorig:HeadTop_End" in head
+    assert "JOINT mixamorig:LeftEye" in head
+    assert head.count("CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation") == 24
+    box = read_clip(BOXING)
+    m = mixamo_boxing
+    assert m.skeleton.names[0] == "mixamorig:Hips" and len(m.skeleton) == len(box.skeleton) + 3
+    assert np.all(m.skeleton.position_channels)
+    # every joint of the boxing clip lands where it was, frame by frame
+    src = {n: i for i, n in enumerate(box.skeleton.names)}
+    idx = [m.skeleton.index(mixamo_name(box.skeleton.names, n)) for n in box.skeleton.names]
+    err = np.abs(m.world_positions()[:, idx] - box.world_positions()[:, list(src.values())]).max()
+    assert err < 1e-5 * box.figure_height()
+
+
+def test_bvh_write_follows_the_file_order_for_any_joint_order(tmp_path):
+    """Joints appended after others (a leaf of the head after the legs) are written in the
+    file's depth-first order with their own data columns."""
+    box = read_clip(BOXING).frames(0, 40)
+    from skeleton_fixtures import mixamo_motion
+
+    m = mixamo_motion(box)
+    assert m.skeleton.names[-1] == "mixamorig:RightEye"   # not depth first
+    bvh.write(m, tmp_path / "w.bvh")
+    back = bvh.read(tmp_path / "w.bvh")
+    order = [back.skeleton.index(n) for n in m.skeleton.names]
+    assert np.abs(back.world_positions()[:, order] - m.world_positions()).max() < 1e-6 * box.figure_height()
+
+
+def test_a_mixamo_reaction_reacts_as_its_source_and_keeps_its_skeleton(mixamo_boxing):
+    walk, box = read_clip(CMU), read_clip(BOXING)
+    plain = pipeline.make_it_hurt(walk, box, PainSettings())
+    r = pipeline.make_it_hurt(walk, mixamo_boxing, PainSettings())
+    _complete(r)
+    assert r.motion.skeleton.names[:2] == ["mixamorig:Hips", "mixamorig:Spine"]   # the reaction's skeleton
+    a, b = plain.report, r.report
+    assert (a.hit_frame, a.reaction_range, a.impact_side, a.event.kind) == \
+           (b.hit_frame, b.reaction_range, b.impact_side, b.event.kind)
+    assert b.impact_bone == "mixamorig:Head"
+    # the same blows (stillness is measured over all joints, three more here: its edges may move)
+    jolts = [[(e.kind, e.peak, e.from_side) for e in events.analyze(m) if e.kind != "settled"]
+             for m in (box, mixamo_boxing)]
+    assert jolts[0] == jolts[1]
+
+
+def test_a_short_standing_hit_on_a_mixamo_skeleton_at_30_fps(mixamo_boxing):
+    """1.7 s from just before the blow (19.6-21.3 s), as Mixamo ships hit reactions: 30 fps,
+    the blow 0.2 s in, the clip ending mid-stagger with no still frame."""
+    short = resample.resample(mixamo_boxing.frames(1960, 2131), 30.0)
+    assert short.num_frames == 52 and short.fps == 30.0
+    for walk in (CMU, BANDAI):
+        r = pipeline.make_it_hurt(read_clip(walk), short, PainSettings())
+        _complete(r)
+        rep = r.report
+        assert rep.loop_material == "settled tail"
+        assert rep.event is not None and rep.event.peak <= 0.3 * 30 and "short reaction" in rep.event_reason
+        assert rep.hit_frame <= rep.event.peak
+        assert rep.impact_side == rep.event.from_side or (
+            rep.impact_side == "back" and "cannot hold that side" in rep.impact_side_reason)
+
+
+def test_a_get_up_from_lying_on_a_mixamo_skeleton(tmp_path):
+    """A LaFAN1 get-up from the floor (the performer lying after a fall) written as Mixamo
+    writes it: no blow in the clip, so the hand holds the paper's rear point."""
+    getup = as_mixamo(read_clip(FALLS).frames(276, 420), tmp_path / "getup.bvh")
+    kinds = [e.kind for e in events.analyze(getup)]
+    assert "get_up" in kinds
+    r = pipeline.make_it_hurt(read_clip(CMU), getup, PainSettings())
+    _complete(r)
+    assert r.motion.skeleton.names[0] == "mixamorig:Hips"
+
+
+def test_a_mirrored_take_mirrors_the_events_and_the_side():
+    walk, box = read_clip(CMU), read_clip(BOXING)
+    mir = mirrored(box)
+    swap = {"left": "right", "right": "left", "front": "front", "back": "back", None: None}
+    ev, ev_m = events.analyze(box), events.analyze(mir)
+    assert [(e.kind, e.peak) for e in ev] == [(e.kind, e.peak) for e in ev_m]
+    lateral = [(swap[e.from_side], m.from_side) for e, m in zip(ev, ev_m) if e.from_side in ("left", "right")]
+    assert lateral and all(a == b for a, b in lateral)
+    # the right hand on the plain take is the left hand on the mirrored one
+    plain = pipeline.make_it_hurt(walk, box, PainSettings(hand="right"))
+    r = pipeline.make_it_hurt(walk, mir, PainSettings(hand="left"))
+    _complete(r)
+    assert plain.report.impact_side == "left" and r.report.impact_side == "right"
+    assert plain.report.hit_frame == r.report.hit_frame
+    assert plain.report.reaction_range == r.report.reaction_range
+
+
+def test_lafan1_as_the_output_skeleton_and_retargeted_onto_a_walk():
+    """The default output skeleton is the reaction's (LaFAN1's 22 joints); with
+    skeleton="walk" the reaction is retargeted onto the walk's skeleton instead."""
+    walk, falls = read_clip(CMU), read_clip(FALLS)
+    r = pipeline.make_it_hurt(walk, falls, PainSettings(reaction_range=(240, 420)))
+    _complete(r)
+    assert r.motion.skeleton.names == falls.skeleton.names
+    r = pipeline.make_it_hurt(walk, falls, PainSettings(reaction_range=(240, 420), skeleton="walk"))
+    _complete(r)
+    assert r.motion.skeleton.names == walk.skeleton.names
