@@ -48,7 +48,7 @@ CURVE_ITEMS = (
 HAND_ITEMS = (
     ("right", "Right", "The right hand reaches for the impact point"),
     ("left", "Left", "The left hand reaches for the impact point"),
-    ("auto", "Automatic", "The hand nearer to the impact point reaches"),
+    ("auto", "Automatic", "The hand nearer to the impact point, or the other if it holds the struck side better"),
 )
 ALIGN_ITEMS = (
     ("ground", "Ground + Heading", "Align on the ground plane and turn to the same heading"),

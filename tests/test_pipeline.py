@@ -560,7 +560,7 @@ def test_left_and_auto_hand(clips, runs):
     auto = _run(clips, hand="auto")
     side = auto.result.report.hand
     assert side in ("left", "right")
-    # "auto" takes the hand nearer the target when the reach starts.
+    # "auto" takes the hand nearer the target when the reach starts ...
     base = auto.result.base_motion
     k = auto.stage("hand_reach")[1] + 1
     target = reach.impact_target(base, "head", anatomy.default_impact_point(base))[k]
@@ -568,7 +568,9 @@ def test_left_and_auto_hand(clips, runs):
     for sd in ("left", "right"):
         h = anatomy.arm_joints(base.skeleton, sd)[2]
         dist[sd] = np.linalg.norm(reach.contact_positions(base, h, anatomy.palm_point(base, sd))[k] - target)
-    assert side == min(dist, key=dist.get)
+    # ... unless that hand cannot hold the struck side, which the other one then holds.
+    reason = auto.result.report.impact_side_reason
+    assert side == min(dist, key=dist.get) or f"the {side} hand holds it" in reason, reason
     np.testing.assert_array_equal(auto.result.motion.rotations,
                                   (right if side == "right" else left.result).motion.rotations)
 

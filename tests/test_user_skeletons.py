@@ -142,3 +142,14 @@ def test_lafan1_as_the_output_skeleton_and_retargeted_onto_a_walk():
     r = pipeline.make_it_hurt(walk, falls, PainSettings(reaction_range=(240, 420), skeleton="walk"))
     _complete(r)
     assert r.motion.skeleton.names == walk.skeleton.names
+
+
+def test_an_automatic_hand_is_the_one_that_holds_the_struck_side():
+    """hand="auto": the nearer hand cannot hold its own side of the head smoothly here, so the
+    other hand holds it, on the plain take and (mirrored) on the mirrored one."""
+    walk, box = read_clip(CMU), read_clip(BOXING)
+    for clip, side, hand in ((box, "left", "right"), (mirrored(box), "right", "left")):
+        rep = pipeline.make_it_hurt(walk, clip, PainSettings(hand="auto")).report
+        assert (rep.impact_side, rep.hand) == (side, hand)
+        assert f"the {hand} hand holds it" in rep.impact_side_reason
+        assert rep.hand_options.arm_swing_ratio <= 1.5 and max(rep.hand_options.pop_ratio) <= 1.25

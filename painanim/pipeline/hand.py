@@ -293,10 +293,19 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
     ``struck_from`` is the side the blow came from (front, back, left, right), if known.
     A side of the head the arm cannot hold without popping or swinging its elbow round
     (the hand of that same side, often) gives way to the rear of the head when that
-    holds better; the reason says so."""
+    holds better, unless with ``hand="auto"`` the other hand holds that side; the reason
+    says so."""
     rolemap = _blend._detect_roles(base.skeleton)
     world = base.forward_kinematics()
     hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world)
+    if struck_from in ("left", "right") and s.impact_point is None and _failure(hand) > 1.0 and s.hand == "auto":
+        # "auto": the other hand, if it holds the struck side, before giving up the side
+        other = "left" if hand.side == "right" else "right"
+        alt = _solve(base, dataclasses.replace(s, hand=other), plan, windows, pops, struck_from, rolemap, world)
+        if _failure(alt) <= 1.0:
+            why = (f"the blow came from the {struck_from}; the {other} hand holds it (the {hand.side} arm's elbow "
+                   f"would swing or pop holding that side)")
+            return dataclasses.replace(alt, impact_reason=why)
     if struck_from in ("left", "right") and s.impact_point is None and _failure(hand) > 1.0:
         rear = _solve(base, s, plan, windows, pops, None, rolemap, world)
         if _failure(rear) < _failure(hand):
