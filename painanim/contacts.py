@@ -59,13 +59,16 @@ def floor_height(motion: Motion, world=None) -> float:
     quality figures use, is left out here because a foot dipping through the floor for a
     while, as the CMU walk's does, would drag the floor down with it).  Does not mutate
     ``motion``."""
-    pts = foot_points(motion, world)
+    return _floor(motion, foot_points(motion, world), motion.figure_height() / 1.7)
+
+
+def _floor(motion: Motion, pts: np.ndarray, scale: float) -> float:
+    """:func:`floor_height` from the foot points ``pts`` and the figure's scale."""
     if not len(pts):
         return 0.0
     up = pts[..., motion.up_index]
     k = np.argmin(up, axis=1)
     low = up[np.arange(len(k)), k]
-    scale = motion.figure_height() / 1.7
     speed = np.linalg.norm(np.gradient(pts, axis=0), axis=-1) * motion.fps if len(pts) > 1 else np.zeros(up.shape)
     stance = speed[np.arange(len(k)), k] < STANCE_SPEED * scale
     return float(np.median(low[stance])) if stance.any() else float(np.percentile(low, 5))
@@ -156,8 +159,8 @@ def foot_contacts(motion: Motion, world=None) -> FootContacts:
     toes = [rm.index(f"toe_{s}", sk) for s in "lr"]
     world = motion.forward_kinematics() if world is None else world
     pos, rot = world
-    floor = floor_height(motion, world)
     scale = motion.figure_height() / 1.7
+    floor = _floor(motion, foot_points(motion, world), scale)
     u, fps, n = motion.up_index, motion.fps, motion.num_frames
     min_len = max(1, int(round(CONTACT_MIN_SECONDS * fps)))
     max_gap = int(round(CONTACT_GAP_SECONDS * fps))
@@ -183,3 +186,55 @@ def foot_contacts(motion: Motion, world=None) -> FootContacts:
         else:
             levels[side] = level[0], np.nan
     return FootContacts(heel, toe, np.array(ankles), np.array([-1 if t is None else t for t in toes]), levels, floor)
+
+
+STRAY_SPEED = 20.0          # m/s for a 1.7 m body: no joint of a moving person steps this fast
+STRAY_FACTOR = 5.0          # ... nor this many times the clip's 99th-percentile joint step
+STRAY_MAX_SECONDS = 0.2     # a stretch this short cut off by such steps is not part of the motion
+
+
+class StrayFrameWarning(UserWarning):
+    """Frames of a clip are left out of a default range: they are not part of the motion."""
+
+
+def stray_frames(motion: Motion, world=None) -> np.ndarray:
+    """``(F,)`` bool: frames that are not part of the motion (a T-pose frame 0 far from
+    frame 1, an outlier frame).
+
+    A step from one frame to the next is a break when some joint moves faster than
+    ``STRAY_SPEED`` (for a 1.7 m body) and ``STRAY_FACTOR`` times the clip's 99th
+    percentile of such steps.  The breaks cut the clip into stretches; a stretch shorter
+    than ``STRAY_MAX_SECONDS`` and shorter than the longest is stray.  A clip without
+    breaks has none.  Does not mutate ``motion``.
+    """
+    n = motion.num_frames
+    out = np.zeros(n, dtype=bool)
+    if n < 3:
+        return out
+    pos = motion.world_positions() if world is None else world[0]
+    speed = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max(axis=1) * motion.fps
+    limit = max(STRAY_SPEED * motion.figure_height() / 1.7, STRAY_FACTOR * float(np.percentile(speed, 99)))
+    breaks = np.nonzero(speed > limit)[0]
+    if not len(breaks):
+        return out
+    label = np.zeros(n, dtype=np.int64)
+    label[breaks + 1] = 1
+    label = np.cumsum(label)
+    sizes = np.bincount(label)
+    short = (sizes < max(1, int(round(STRAY_MAX_SECONDS * motion.fps)))) & (sizes < sizes.max())
+    return short[label]
+
+
+def without_stray(mask: np.ndarray, motion: Motion, what: str, world=None) -> np.ndarray:
+    """``mask`` with the :func:`stray_frames` of ``motion`` cleared (new array); warns
+    (:class:`StrayFrameWarning`) naming them and ``what`` they are left out of."""
+    import warnings
+
+    stray = stray_frames(motion, world)
+    if not stray.any():
+        return np.asarray(mask, dtype=bool).copy()
+    frames = np.nonzero(stray)[0]
+    shown = ", ".join(str(int(f)) for f in frames[:5]) + (" ..." if len(frames) > 5 else "")
+    warnings.warn(f"{motion.name!r}: frame(s) {shown} (at {motion.fps:g} fps) are not part of the motion (a jump "
+                  f"to the next frame no body makes); left out of {what}", StrayFrameWarning, stacklevel=3)
+    return np.asarray(mask, dtype=bool) & ~stray

@@ -46,3 +46,50 @@ def test_walk_stages_stand_on_the_reactions_floor(boxing, walk):
         _, a, b = r.stage(name)
         got = _stance_floor(r.motion, pos[a:b + 1])
         assert abs(got - floor) <= limit, f"{name}: floor {got:.3f} m vs the reaction's {floor:.3f} m"
+
+
+def _with_tpose_frame0(motion):
+    """``motion`` with frame 0 replaced by the rest pose at the rest place (a T-pose far
+    from frame 1, as some captures start)."""
+    from painanim import quat
+
+    rot, tr = motion.rotations.copy(), motion.translations.copy()
+    rot[0] = quat.identity(rot.shape[1:2])
+    tr[0] = motion.skeleton.offsets
+    return motion.replace(rotations=rot, translations=tr)
+
+
+@pytest.mark.parametrize("walk, cut", [("cmu", 480), ("bandai_normal", 40)])
+def test_a_tpose_frame_0_is_left_out_of_the_walk_with_a_warning(boxing, walk, cut):
+    from painanim import contacts
+    from painanim.pipeline.walk import walking_range
+
+    clip = space.to_blender(read_clip(WALKS[walk])).frames(cut)   # it walks from its first frame
+    fixture = _with_tpose_frame0(clip)
+    assert not contacts.stray_frames(clip).any()
+    np.testing.assert_array_equal(np.nonzero(contacts.stray_frames(fixture))[0], [0])
+    with pytest.warns(contacts.StrayFrameWarning, match="frame.s. 0 .*left out of the default walk range"):
+        first, _ = walking_range(fixture)
+    assert first >= 1
+    with pytest.warns(contacts.StrayFrameWarning):
+        r = pipeline.make_it_hurt(fixture, boxing)
+    reaction = r.extras["reaction"]
+    floor = _stance_floor(reaction, reaction.world_positions())
+    pos = r.motion.world_positions()
+    hips = r.motion.hips_index()
+    step = np.linalg.norm(np.diff(pos[:, hips], axis=0), axis=-1)
+    assert step[0] < 5 * np.median(step[:40]) + 1e-3          # frame 0 is no T-pose
+    _, a, b = r.stage("approach")
+    got = _stance_floor(r.motion, pos[a:b + 1])
+    limit = 0.03 if walk == "cmu" else 0.015   # the CMU walk's own stance height varies by ~3 cm (see above)
+    assert abs(got - floor) <= limit, f"approach floor {got:.3f} m vs the reaction's {floor:.3f} m"
+
+
+def test_an_outlier_frame_inside_a_clip_is_stray():
+    from painanim import contacts
+
+    clip = space.to_blender(read_clip(WALKS["bandai_normal"]))
+    tr = clip.translations.copy()
+    tr[100, clip.hips_index()] += np.array([0.0, 0.0, 1.5])     # one frame 1.5 m up
+    stray = contacts.stray_frames(clip.replace(translations=tr))
+    np.testing.assert_array_equal(np.nonzero(stray)[0], [100])

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import blend as _blend
-from .. import curves, motiongraph
+from .. import contacts, curves, motiongraph
 from ..motion import Motion, concat
 
 WALK_CYCLE_SECONDS = 0.8    # shortest gait cycle the walk is looped over
@@ -23,11 +23,12 @@ STEADY_SPEED = 0.9          # the walk is used from where its speed reaches this
 
 
 def walking_range(walk: Motion) -> tuple:
-    """(first, last) frames of the walk clip's longest stretch of moving root.
+    """(first, last) frames of the walk clip's longest stretch of moving root, frames
+    that are not part of the motion (``contacts.stray_frames``) left out with a warning.
 
     Raises ValueError when the root never moves.  Does not mutate ``walk``.
     """
-    moving = ~motiongraph.stationary_frames(walk)
+    moving = contacts.without_stray(~motiongraph.stationary_frames(walk), walk, "the default walk range")
     starts, stops = motiongraph.runs(moving)
     runs = list(zip(starts.tolist(), (stops - 1).tolist()))
     if not runs:
