@@ -21,14 +21,43 @@ import numpy as np
 
 from ..painanim import bvh, pose, resample, space
 from ..painanim.motion import reorder_joints
-from . import keys, scene
+from . import keys, nla, scene
 from .rig import MAX_NAME_BYTES, blender_names, build_armature, rig_from_armature
 
 FPS_MODES = (
-    ("KEEP", "One Key per Frame", "One key per BVH frame, whatever the scene's frame rate"),
-    ("RESAMPLE", "Resample to Scene", "Resample the motion to the scene's frame rate (same duration)"),
+    ("RESAMPLE", "Resample to Scene", "Resample the motion to the scene's frame rate: it plays in real time "
+                                      "(same duration) at any scene rate"),
+    ("KEEP", "One Key per Frame", "One key per BVH frame, whatever the scene's frame rate (a 120 fps file plays "
+                                  "5x slower in a 24 fps scene)"),
     ("SET_SCENE", "Set Scene Rate", "Set the scene's frame rate to the file's and key every frame"),
 )
+FPS_MODE_DEFAULT = "RESAMPLE"
+# The custom property on an imported action holding the rate its keys were made for
+# (one key per scene frame plays in real time at this rate), and the file's own rate.
+CLIP_FPS_KEY = "painanim_clip_fps"
+SOURCE_FPS_KEY = "painanim_source_fps"
+# Rates this close (relative) are the same: BVH frame times are rounded (0.008333 s is
+# 120.005 fps), and 5e-4 drifts by one frame in 2,000.
+RATE_TOLERANCE = 5e-4
+
+
+def same_rate(a: float, b: float) -> bool:
+    """Whether frame rates ``a`` and ``b`` (fps) are the same within RATE_TOLERANCE."""
+    return abs(a - b) <= RATE_TOLERANCE * max(abs(a), abs(b))
+
+
+def rate_warning(action, scene_rate: float):
+    """A sentence naming ``action`` when its keys were made for a frame rate other than
+    ``scene_rate`` (so it plays, and bakes, faster or slower than real time), else None.
+    Actions without the stored rate (not imported by PainAnim) give None.  Reads only."""
+    clip = action.get(CLIP_FPS_KEY) if action is not None else None
+    if clip is None or not clip > 0 or same_rate(float(clip), scene_rate):
+        return None
+    speed = scene_rate / float(clip)
+    how = f"{1 / speed:.2f}x slower" if speed < 1 else f"{speed:.2f}x faster"
+    return (f"{action.name}: its keys are {float(clip):.4g} fps motion, one per frame, and the scene plays at "
+            f"{scene_rate:.4g} fps: it plays and bakes {how} than real time (re-import it with Frame Rate: "
+            f"Resample to Scene)")
 
 
 def read_blender_motion(filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", report=print):
@@ -128,9 +157,11 @@ def _prepare(ch, name, *, scale, axis_forward, axis_up, fps_mode, scene_rate, fr
     check_clip(ch, factor, unit, name)
     motion = None
     num_frames, fps = ch.num_frames, ch.fps
-    if motion_needed or fps_mode == "RESAMPLE":
+    # A file already at the scene's rate is keyed as it is (no resampling round trip).
+    resampling = fps_mode == "RESAMPLE" and not same_rate(ch.fps, scene_rate)
+    if motion_needed or resampling:
         motion = space.to_blender(ch.to_motion(), factor, axis_forward, axis_up)
-        if fps_mode == "RESAMPLE":
+        if resampling:
             try:
                 resample.resampled_frames(motion.num_frames, motion.fps, scene_rate, len(motion.skeleton))
             except ValueError as exc:
@@ -151,8 +182,10 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     exact name first, then by bone role (``roles`` / ``target_roles`` override single
     roles of the file's skeleton / the armature: dicts role -> bone name), retargeted so each bone
     follows the source's orientation change;
-    unmatched bones are reported, never fatal; the armature's rest pose, actions and
-    NLA are not touched.  ``scale`` is "AUTO" or metres per file unit; ``fps_mode``
+    unmatched bones are reported, never fatal; the new action becomes the active one
+    only when the armature plays no action and no PainAnim bake, else it gets a fake
+    user (:func:`.nla.keep_action`), so it is never lost on save; the armature's rest
+    pose, other actions and NLA are not touched.  ``scale`` is "AUTO" or metres per file unit; ``fps_mode``
     one of FPS_MODES; ``rotation_mode`` "NATIVE" (Euler in the file's channel order, as
     Blender's importer) or "QUATERNION"; ``cyclic`` loops the action (a Cycles modifier
     on every curve); ``channels`` the file already parsed (``painanim.bvh.read_channels``).
@@ -171,7 +204,7 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
     if target is not None:
         return _load_onto(context, target, motion, name, filepath, frame_start=frame_start,
                           action_name=action_name, fps_mode=fps_mode, roles=roles, target_roles=target_roles,
-                          update_scene_range=update_scene_range, cyclic=cyclic, report=report)
+                          update_scene_range=update_scene_range, cyclic=cyclic, source_fps=ch.fps, report=report)
     state = SceneState(context)
     made = [None, None, None]
     try:
@@ -198,19 +231,31 @@ def load(context, filepath, *, scale="AUTO", axis_forward="-Z", axis_up="Y", fra
                                                 action_name=action_name or name, frame_start=frame_start,
                                                 rotation_mode=modes, owned=False, handles=False)
         made[2] = action
-        _finish(sc, action, filepath, frame_start, num_frames, fps_mode, fps, cyclic, update_scene_range)
+        _finish(sc, action, filepath, frame_start, num_frames, fps_mode, fps, cyclic, update_scene_range, ch.fps)
     except Exception:
         state.restore(context, [tuple(made)])
         raise
     report({"INFO"}, f"Imported {name}: {len(skeleton)} bones, {num_frames} frames "
                      f"at {fps:.4g} fps, scale {factor:.4g} ({unit})")
+    _warn_rate(action, sc, report)
     return ob, action
 
 
-def _finish(sc, action, filepath, frame_start, num_frames, fps_mode, fps, cyclic, update_scene_range) -> None:
-    """What every import does after its keys are written: the source name, Loop, the
-    scene's rate (Set Scene Rate) and end frame (Extend Scene Range)."""
+def _warn_rate(action, sc, report) -> None:
+    """A WARNING when ``action`` does not play in real time in scene ``sc``."""
+    why = rate_warning(action, scene.scene_fps(sc))
+    if why is not None:
+        report({"WARNING"}, why)
+
+
+def _finish(sc, action, filepath, frame_start, num_frames, fps_mode, fps, cyclic, update_scene_range,
+            source_fps) -> None:
+    """What every import does after its keys are written: the source name and the rates
+    (``fps`` the keys', ``source_fps`` the file's), Loop, the scene's rate (Set Scene
+    Rate) and end frame (Extend Scene Range)."""
     action["painanim_source"] = os.path.basename(os.fspath(filepath))
+    action[CLIP_FPS_KEY] = float(fps)
+    action[SOURCE_FPS_KEY] = float(source_fps)
     if cyclic:
         keys.make_cyclic(action)
     if fps_mode == "SET_SCENE":
@@ -313,10 +358,11 @@ def parse_role_overrides(text: str) -> dict:
 
 
 def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name, fps_mode, roles,
-               target_roles, update_scene_range, cyclic, report):
+               target_roles, update_scene_range, cyclic, source_fps, report):
     """:func:`load` onto the armature ``ob``: ``motion`` (Blender space, resampled if
-    asked) retargeted onto it and written as a new action, not assigned; the keys are
-    checked before anything is made."""
+    asked) retargeted onto it and written as a new action, kept by :func:`.nla.keep_action`
+    (the active action when ``ob`` plays none, else a fake user); the keys are checked
+    before anything is made."""
     from ..painanim import retarget
     from ..painanim import roles as _roles
 
@@ -345,16 +391,18 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
     state = SceneState(context)
     action = None
     try:
-        action, _slot = keys.write_pose_curves(ob, rig, curves, values, groups, on_rig.num_frames,
-                                                action_name=action_name or name, frame_start=frame_start,
-                                                assign=False, owned=False, handles=False)
+        action, slot = keys.write_pose_curves(ob, rig, curves, values, groups, on_rig.num_frames,
+                                               action_name=action_name or name, frame_start=frame_start,
+                                               assign=False, owned=False, handles=False)
         _finish(context.scene, action, filepath, frame_start, on_rig.num_frames, fps_mode, motion.fps, cyclic,
-                update_scene_range)
+                update_scene_range, source_fps)
+        kept = nla.keep_action(ob, action, slot)
     except Exception:
         state.restore(context, [(None, None, action)])
         raise
     if unmatched:
         report({"WARNING"}, f"{len(unmatched)} bones of {ob.name} have no match in {name} and keep their rest "
                             f"pose: {', '.join(unmatched[:12])}{' ...' if len(unmatched) > 12 else ''}")
-    report({"INFO"}, f"Imported {name} onto {ob.name}: {on_rig.num_frames} frames as action {action.name}")
+    report({"INFO"}, f"Imported {name} onto {ob.name}: {on_rig.num_frames} frames as action {action.name}, {kept}")
+    _warn_rate(action, context.scene, report)
     return ob, action

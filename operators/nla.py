@@ -21,6 +21,7 @@ from .rig import Rig
 TRACK_PREFIX = "PainAnim: "
 SAVED_ACTION_KEY = "painanim_saved_action"
 SAVED_SLOT_KEY = "painanim_saved_slot"
+SAVED_RANGE_KEY = "painanim_saved_scene_range"   # the scene's (start, end) before the first bake
 
 
 @dataclass
@@ -59,13 +60,38 @@ def owned_tracks(ob) -> list:
     return out
 
 
-def clear_owned(ob) -> dict:
+def keep_action(ob, action, slot) -> str:
+    """Keep a new ``action`` made for ``ob`` (``slot`` its slot) without hiding anything:
+    it becomes ``ob``'s active action when ``ob`` plays none and carries no PainAnim
+    bake (the active action is evaluated on top of the NLA and would override it);
+    otherwise it gets a fake user, so it survives save and reopen unassigned.  Returns
+    what was done, as words for a report."""
+    ad = ob.animation_data
+    if (ad is None or ad.action is None) and not owned_tracks(ob) and SAVED_ACTION_KEY not in ob:
+        ad = ad or ob.animation_data_create()
+        ad.action = action
+        ad.action_slot = slot
+        return f"assigned as the active action of {ob.name}"
+    action.use_fake_user = True
+    playing = "the PainAnim bake" if owned_tracks(ob) else f"its active action {ad.action.name!r}"
+    return (f"kept with a fake user, not assigned ({ob.name} keeps playing {playing}; choose it as Walk or "
+            f"Reaction in the Pain tab or in the Action editor)")
+
+
+def clear_owned(ob, scene=None) -> dict:
     """Remove PainAnim's tracks on ``ob`` and the actions only they used.
 
-    Restores the active action that the bake set aside, if nothing else was assigned
-    since.  Returns counts ``{"tracks": n, "actions": m}``.  User data is never touched.
+    Restores the active action and slot that the bake set aside, if nothing else was
+    assigned since, and ``scene``'s frame range as it was before the first bake (when
+    ``scene`` is given).  Returns counts ``{"tracks": n, "actions": m}``.  User data
+    is never touched.
     """
     counts = clear_owned_tracks_only(ob)
+    saved_range = ob.get(SAVED_RANGE_KEY)
+    if saved_range is not None:
+        if scene is not None:
+            scene.frame_start, scene.frame_end = (int(v) for v in saved_range)
+        del ob[SAVED_RANGE_KEY]
     ad = ob.animation_data
     if ad is None:
         return counts
@@ -104,6 +130,10 @@ def write_layers(ob, rig: Rig, layers, *, frame_start: int = 1, action_prefix: s
     ad = ob.animation_data or ob.animation_data_create()
     clear_owned_tracks_only(ob)
     _set_aside_active_action(ob)
+    if SAVED_RANGE_KEY not in ob:
+        # The bake may fit the scene's range to its result: Clear puts this back.
+        sc = bpy.context.scene
+        ob[SAVED_RANGE_KEY] = (sc.frame_start, sc.frame_end)
     tracks = []
     prev = ad.nla_tracks[-1] if len(ad.nla_tracks) else None
     for layer in layers:

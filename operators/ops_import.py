@@ -42,7 +42,7 @@ class PAINANIM_OT_import_bvh(bpy.types.Operator, ImportHelper):
     )
     fps_mode: EnumProperty(
         name="Frame Rate", description="How the file's frame rate meets the scene's",
-        items=bvh_import.FPS_MODES, default="KEEP",
+        items=bvh_import.FPS_MODES, default=bvh_import.FPS_MODE_DEFAULT,
     )
     rotation_mode: EnumProperty(
         name="Rotation",

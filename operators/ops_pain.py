@@ -65,15 +65,37 @@ class PAINANIM_OT_bake_pain(bpy.types.Operator):
         try:
             settings = props.to_pain_settings(p, scene.scene_fps(context.scene))
             wm.progress_update(1)
-            bake.bake_pain(context, ob, p.walk_action, p.reaction_action, settings, output=p.output_mode,
-                           frame_start=p.frame_start, fit_scene_range=p.fit_scene_range, report=self.report)
+            result = bake.bake_pain(context, ob, p.walk_action, p.reaction_action, settings, output=p.output_mode,
+                                    frame_start=p.frame_start, fit_scene_range=p.fit_scene_range,
+                                    report=self.report)
             markers.mark_stages(context.scene, ob)
             wm.progress_update(3)
         except (bake.BakeError, ValueError) as exc:
             return _fail(self, exc)
         finally:
             wm.progress_end()
+        for why in bake_warnings(p, result, scene.scene_fps(context.scene)):
+            self.report({"WARNING"}, why)
         return {"FINISHED"}
+
+
+def bake_warnings(p, result, scene_rate: float) -> list:
+    """What a bake with settings ``p`` (an armature's Pain settings) and PainResult
+    ``result`` should warn about, as sentences naming the clip: a chosen clip keyed
+    for another frame rate than ``scene_rate`` (it bakes slower or faster than real
+    time), a reaction in which no hit, push or fall was found.  Reads only."""
+    from .bvh_import import rate_warning
+
+    out = [w for w in (rate_warning(p.walk_action, scene_rate), rate_warning(p.reaction_action, scene_rate)) if w]
+    rep = result.report
+    if rep.event is None and rep.event_reason.startswith("no hit"):
+        out.append(f"{p.reaction_action.name}: no hit, push or fall found in the reaction clip; it plays as it "
+                   f"is after the walk (choose a reaction clip, or set its Reaction range)")
+    elif p.reaction_action == p.walk_action:
+        found = f" (it reacts to a {rep.event.kind} at {rep.event.peak / rep.fps:.1f} s)" if rep.event else ""
+        out.append(f"{p.reaction_action.name} is both the Walk and the Reaction clip: a walk holds no real hit"
+                   f"{found}; choose a reaction clip")
+    return out
 
 
 class PAINANIM_OT_clear_pain(bpy.types.Operator):
@@ -94,7 +116,7 @@ class PAINANIM_OT_clear_pain(bpy.types.Operator):
 
     def execute(self, context):
         ob = _armature(context)
-        counts = nla.clear_owned(ob)
+        counts = nla.clear_owned(ob, context.scene)
         markers.clear_markers(context.scene, ob)
         ob.painanim.stages.clear()
         ob.painanim.last_report = ""
@@ -117,20 +139,34 @@ class _TwoClips:
 
     def _clips(self, context):
         ob = _armature(context)
-        acts = [bpy.data.actions.get(n) for n in (self.action_a, self.action_b)]
-        for n, a in zip((self.action_a, self.action_b), acts):
-            if a is None:
-                raise bake.BakeError(f"no action named {n!r}")
+        for label, n in (("Clip A", self.action_a), ("Clip B", self.action_b)):
+            if not n:
+                raise bake.BakeError(f"{label} is empty: choose an action of {ob.name} (the Walk and Reaction "
+                                     f"chosen in the Pain tab fill them in)")
+            if bpy.data.actions.get(n) is None:
+                raise bake.BakeError(f"{label}: no action named {n!r}")
         rig = rig_from_armature(ob)
-        (_, a), (_, b) = (bake.read_clip(ob, act, rig, context) for act in acts)
+        (_, a), (_, b) = (bake.read_clip(ob, bpy.data.actions[n], rig, context)
+                          for n in (self.action_a, self.action_b))
         return ob, rig, a, b
 
     def _write(self, context, ob, rig, motion, default_name):
-        action, _slot = keys.write_motion(ob, motion, rig, action_name=self.result_name or default_name,
-                                           frame_start=context.scene.frame_start, rotation_mode="KEEP")
-        return action
+        """The result as a new action on ``ob``, kept by :func:`.nla.keep_action`;
+        returns ``(action, what was done)``."""
+        action, slot = keys.write_motion(ob, motion, rig, action_name=self.result_name or default_name,
+                                         frame_start=context.scene.frame_start, rotation_mode="KEEP", assign=False)
+        return action, nla.keep_action(ob, action, slot)
+
+    def fill_from_pain_tab(self, context) -> None:
+        """Empty clip fields start from the clips chosen in the Pain tab of the active
+        armature: Clip A the Walk, Clip B the Reaction (fields already set are kept)."""
+        p = context.active_object.painanim
+        for field, act in (("action_a", p.walk_action), ("action_b", p.reaction_action)):
+            if not getattr(self, field) and act is not None:
+                setattr(self, field, act.name)
 
     def invoke(self, context, event):
+        self.fill_from_pain_tab(context)
         return context.window_manager.invoke_props_dialog(self)
 
     def draw(self, context):
@@ -166,8 +202,9 @@ class PAINANIM_OT_blend_clips(_TwoClips, bpy.types.Operator):
                               align=self.align)
         except (bake.BakeError, ValueError) as exc:
             return _fail(self, exc)
-        act = self._write(context, ob, rig, out, f"{self.action_a} > {self.action_b}")
-        self.report({"INFO"}, f"Blended {self.action_a} into {self.action_b}: {out.num_frames} frames in {act.name}")
+        act, kept = self._write(context, ob, rig, out, f"{self.action_a} > {self.action_b}")
+        self.report({"INFO"}, f"Blended {self.action_a} into {self.action_b}: {out.num_frames} frames in {act.name}, "
+                              f"{kept}")
         return {"FINISHED"}
 
 
@@ -205,9 +242,9 @@ class PAINANIM_OT_partial_blend(_TwoClips, bpy.types.Operator):
             out = blend.overlay(a, b, ramp[:, None] * np.asarray(p)[None], self.frame_a, self.frame_b, n)
         except (bake.BakeError, ValueError) as exc:
             return _fail(self, exc)
-        act = self._write(context, ob, rig, out, f"{self.action_a} + {self.action_b}")
+        act, kept = self._write(context, ob, rig, out, f"{self.action_a} + {self.action_b}")
         self.report({"INFO"}, f"Partial blend ({', '.join(sorted(self.regions))}): {out.num_frames} frames in "
-                              f"{act.name}")
+                              f"{act.name}, {kept}")
         return {"FINISHED"}
 
 
@@ -261,10 +298,11 @@ class PAINANIM_OT_build_hurt_loop(bpy.types.Operator):
             loop, rep = motiongraph.synthesize_loop(m, n, first=first, last=last, seed=self.seed)
         except (bake.BakeError, ValueError) as exc:
             return _fail(self, exc)
-        out, _slot = keys.write_motion(ob, loop, rig, action_name=self.result_name or f"{name} loop",
-                                        frame_start=context.scene.frame_start, rotation_mode="KEEP")
+        out, slot = keys.write_motion(ob, loop, rig, action_name=self.result_name or f"{name} loop",
+                                      frame_start=context.scene.frame_start, rotation_mode="KEEP", assign=False)
+        kept = nla.keep_action(ob, out, slot)
         self.report({"INFO"}, f"Hurt loop: {n} frames from frames {rep.first}-{rep.last}, graph {rep.nodes} nodes / "
-                              f"{rep.edges} edges, {rep.transitions_used} transitions, in {out.name}")
+                              f"{rep.edges} edges, {rep.transitions_used} transitions, in {out.name}, {kept}")
         return {"FINISHED"}
 
 
@@ -332,7 +370,8 @@ class PAINANIM_OT_load_samples(bpy.types.Operator):
             ob = samples.load_samples(context, report=self.report)
         except (ValueError, OSError) as exc:
             return _fail(self, exc)
-        self.report({"INFO"}, f"Loaded the sample clips onto {ob.name}: press Bake Pain")
+        self.report({"INFO"}, f"Loaded the sample clips onto {ob.name} at the scene's "
+                              f"{scene.scene_fps(context.scene):.4g} fps: press Bake Pain")
         return {"FINISHED"}
 
 

@@ -4,7 +4,8 @@ For each BVH in tests/data/ and sample_bvh/: the world positions from
 ``painanim.bvh.read`` (converted to Blender space with the importer's default axes,
 scale 1) equal the evaluated bone heads of the armature ``bpy.ops.import_anim.bvh``
 builds from the same file, on every 10th frame, within 1e-4 of the skeleton's height.
-Then the same through our operator ``painanim.import_bvh``.
+Then the same through our operator ``painanim.import_bvh`` with One Key per Frame (the
+default of Blender's importer; ours resamples to the scene's rate by default).
 """
 
 import numpy as np
@@ -50,7 +51,7 @@ def test_blender_importer_matches_core(bl, path):
 def test_our_operator_matches_core(bl, path, rotation_mode):
     bpy = bl.bpy
     motion, pos = _core_positions(path)
-    res = bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+    res = bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0, fps_mode="KEEP",
                                       rotation_mode=rotation_mode)
     assert res == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
@@ -84,7 +85,7 @@ def test_import_writes_what_the_motion_route_writes(bl, path, rotation_mode):
     rigs = bl.sub("operators.rig")
     keys = bl.sub("operators.keys")
     importer = bl.sub("operators.bvh_import")
-    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0, fps_mode="KEEP",
                                        rotation_mode=rotation_mode) == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
     ad = ob.animation_data
@@ -145,7 +146,7 @@ def test_an_odd_skeleton_matches_blenders_importer(bl, tmp_path, seed):
     err = np.abs(_heads_by_name(bl, ref, motion.skeleton.names, frames + 1) - pos[frames]).max()
     assert err <= TOL * height, f"Blender's importer vs the core: {err:.3g}"
     for mode in ("NATIVE", "QUATERNION"):
-        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0, fps_mode="KEEP",
                                            rotation_mode=mode) == {"FINISHED"}
         ob = bpy.context.view_layer.objects.active
         err = np.abs(_heads_by_name(bl, ob, motion.skeleton.names, frames + 1) - pos[frames]).max()
@@ -162,7 +163,8 @@ def test_a_joint_with_two_rotation_channels_imports(bl, tmp_path):
     path.write_text(odd_skeleton(seed=2, with_two_axis_joint=True))
     motion, pos = _core_positions(path)
     assert motion.skeleton.rot_orders[motion.skeleton.names.index("Hinge")] == "ZXY"
-    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0) == {"FINISHED"}
+    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+                                       fps_mode="KEEP") == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
     frames = np.arange(0, motion.num_frames, 10)
     err = np.abs(_heads_by_name(bl, ob, motion.skeleton.names, frames + 1) - pos[frames]).max()
@@ -190,7 +192,8 @@ def test_joint_names_too_long_for_blender_are_clipped_like_blenders_importer(bl,
         assert all(len(n.encode("utf-8")) <= 63 for n in names)
         assert sum(a != b for a, b in zip(names, motion.skeleton.names)) == (2 if blender_too else 1)
         bpy.ops.wm.read_homefile(use_empty=True)
-        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0) == {"FINISHED"}
+        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+                                       fps_mode="KEEP") == {"FINISHED"}
         armatures = [bpy.context.view_layer.objects.active]
         assert sorted(b.name for b in armatures[0].data.bones) == sorted(names)
         if blender_too:
@@ -218,7 +221,7 @@ def test_two_figures_import_as_blenders_importer_does(bl, tmp_path):
     err = np.abs(_heads_by_name(bl, ref, motion.skeleton.names, frames + 1) - pos[frames]).max()
     assert err <= TOL * motion.figure_height()
     for mode in ("NATIVE", "QUATERNION"):
-        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+        assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0, fps_mode="KEEP",
                                            rotation_mode=mode) == {"FINISHED"}
         ob = bpy.context.view_layer.objects.active
         assert sorted(b.name for b in ob.data.bones if b.parent is None) == ["Hips", "Hips2"]
@@ -247,7 +250,7 @@ def test_axis_options_match_blenders_importer(bl, axes):
     fwd, up = axes
     bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0, axis_forward=fwd, axis_up=up)
     ref = bpy.context.view_layer.objects.active
-    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+    assert bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0, fps_mode="KEEP",
                                        axis_forward=fwd, axis_up=up) == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
     motion = bvh.read(path)

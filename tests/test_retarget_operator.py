@@ -63,7 +63,7 @@ def test_retarget_onto_active_armature(bl, capfd, clip):
     ob = _build_rig(bl)
     before = _state(ob)
     path = mocap(clip)
-    res = bpy.ops.painanim.import_bvh(filepath=str(path), target="ACTIVE", action_name="clip")
+    res = bpy.ops.painanim.import_bvh(filepath=str(path), target="ACTIVE", action_name="clip", fps_mode="KEEP")
     assert res == {"FINISHED"}
     assert bpy.context.view_layer.objects.active == ob and len([o for o in bpy.data.objects]) == 1
     assert _state(ob) == before, "the rig's rest pose, rotation modes, action or NLA changed"

@@ -52,6 +52,7 @@ def _same_state(a, b):
 
 def _load(bl):
     bpy = bl.bpy
+    bpy.context.scene.render.fps = 30   # Load Samples fits the clips to the scene's rate
     assert bpy.ops.painanim.load_samples() == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
     assert ob.type == "ARMATURE" and ob.painanim.walk_action and ob.painanim.reaction_action
