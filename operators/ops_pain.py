@@ -99,7 +99,7 @@ def bake_warnings(p, result, scene_rate: float) -> list:
 
 
 class PAINANIM_OT_clear_pain(bpy.types.Operator):
-    """Remove what PainAnim baked on this armature (its NLA tracks and actions), nothing else"""
+    """Remove what PainAnim baked here (its NLA tracks and actions); put back the active action and scene range"""
 
     bl_idname = "painanim.clear_pain"
     bl_label = "Clear Pain"

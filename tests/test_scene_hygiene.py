@@ -281,3 +281,33 @@ def test_the_walk_as_reaction_warns(bl, capfd):
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
     warned = _warnings(capfd)
     assert any(w.startswith("Warning: Walk (CMU 131) is both the Walk and the Reaction clip") for w in warned), warned
+
+
+def test_a_scene_rate_changed_after_the_import_warns_at_the_bake(bl, capfd):
+    """Clips resampled to 30 fps, then the scene set to 24 fps: the keys are 30 fps
+    motion, so the bake would play 1.25x slower than real time; it says so."""
+    bpy = bl.bpy
+    sc = bpy.context.scene
+    sc.render.fps = 30
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    sc.render.fps = 24
+    capfd.readouterr()
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    warned = _warnings(capfd)
+    for name in ("Walk (CMU 131)", "Reaction (boxing)"):
+        assert any(w.startswith(f"Warning: {name}:") and "1.25x slower" in w for w in warned), warned
+
+
+def test_several_files_onto_an_armature_assign_the_first_and_keep_the_rest(bl, tmp_path):
+    bpy = bl.bpy
+    bpy.ops.painanim.import_bvh(filepath=str(BANDAI_WALK), action_name="walk")
+    ob = bpy.context.view_layer.objects.active
+    bpy.data.actions.remove(bpy.data.actions["walk"])
+    assert ob.animation_data.action is None
+    folder = BANDAI_WAVE.parent
+    assert bpy.ops.painanim.import_bvh(directory=str(folder), files=[{"name": BANDAI_WAVE.name},
+                                                                      {"name": BANDAI_TIRED.name}],
+                                       target="ACTIVE") == {"FINISHED"}
+    wave, tired = (bpy.data.actions[p.stem] for p in (BANDAI_WAVE, BANDAI_TIRED))
+    assert ob.animation_data.action == wave and not wave.use_fake_user
+    assert tired.use_fake_user and tired.users == 1
