@@ -91,11 +91,18 @@ def bake_warnings(p, result, scene_rate: float) -> list:
     if rep.event is None and rep.event_reason.startswith("no hit"):
         out.append(f"{p.reaction_action.name}: no hit, push or fall found in the reaction clip; it plays as it "
                    f"is after the walk (choose a reaction clip, or set its Reaction range)")
-    elif p.reaction_action == p.walk_action:
+    elif _same_clip(p.walk_action, p.reaction_action):
         found = f" (it reacts to a {rep.event.kind} at {rep.event.peak / rep.fps:.1f} s)" if rep.event else ""
         out.append(f"{p.reaction_action.name} is both the Walk and the Reaction clip: a walk holds no real hit"
                    f"{found}; choose a reaction clip")
     return out
+
+
+def _same_clip(a, b) -> bool:
+    """Whether actions ``a`` and ``b`` are one clip: the same action, or imported from
+    the same file (the ``painanim_source`` the importer stores)."""
+    src = a.get("painanim_source")
+    return a == b or (src is not None and src == b.get("painanim_source"))
 
 
 class PAINANIM_OT_clear_pain(bpy.types.Operator):

@@ -271,16 +271,33 @@ def test_a_reaction_with_no_hit_warns(bl, capfd):
     assert any(w.startswith("Warning: tired: no hit, push or fall found") for w in warned), warned
 
 
-def test_the_walk_as_reaction_warns(bl, capfd):
+@pytest.mark.parametrize("how", ["same action", "same file"])
+def test_the_walk_as_reaction_warns(bl, capfd, how):
+    """The CMU walk holds what the events call a push, so a walk is told by being the
+    Walk clip itself, or an import of the same file."""
     bpy = bl.bpy
     bpy.context.scene.render.fps = 30
     assert bpy.ops.painanim.load_samples() == {"FINISHED"}
     p = bpy.context.view_layer.objects.active.painanim
-    p.reaction_action = p.walk_action
+    if how == "same action":
+        p.reaction_action = p.walk_action
+    else:
+        bpy.ops.painanim.import_bvh(filepath=str(WALK_120), target="ACTIVE", action_name="walk again")
+        p.reaction_action = bpy.data.actions["walk again"]
+    name = p.reaction_action.name
     capfd.readouterr()
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
     warned = _warnings(capfd)
-    assert any(w.startswith("Warning: Walk (CMU 131) is both the Walk and the Reaction clip") for w in warned), warned
+    assert any(w.startswith(f"Warning: {name} is both the Walk and the Reaction clip") for w in warned), warned
+
+
+def test_a_real_reaction_does_not_warn(bl, capfd):
+    bpy = bl.bpy
+    bpy.context.scene.render.fps = 30
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    capfd.readouterr()
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    assert _warnings(capfd) == []
 
 
 def test_a_scene_rate_changed_after_the_import_warns_at_the_bake(bl, capfd):
