@@ -154,7 +154,8 @@ def test_the_other_operators_run(bpy):
     assert bpy.ops.painanim.partial_blend(action_a=walk, action_b=reac, regions={"right_arm"},
                                           result_name="rb partial") == {"FINISHED"}
     assert bpy.ops.painanim.build_hurt_loop(seconds=4.0, seed=1, result_name="rb loop") == {"FINISHED"}
-    for name, frames in (("rb loop", 120),):
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base   # Load Samples keeps the scene's rate
+    for name, frames in (("rb loop", round(4.0 * fps)),):
         act = bpy.data.actions[name]
         assert int(act.frame_range[1] - act.frame_range[0]) + 1 == frames
     assert "rb blend" in bpy.data.actions and "rb partial" in bpy.data.actions

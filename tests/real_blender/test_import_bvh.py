@@ -33,8 +33,9 @@ def _check(bpy, core, path, ob, scale, frame_start=1):
 @pytest.mark.parametrize("path", FILES, ids=[p.name for p in FILES])
 def test_import_matches_core(bpy, core, path, rotation_mode):
     require_operator(bpy, "painanim.import_bvh")
+    # one key per file frame (the default resamples to the scene's rate), as the core reads it
     res = bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
-                                      rotation_mode=rotation_mode)
+                                      rotation_mode=rotation_mode, fps_mode="KEEP")
     assert res == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
     assert ob is not None and ob.type == "ARMATURE"
@@ -47,7 +48,7 @@ def test_import_matches_core(bpy, core, path, rotation_mode):
 @pytest.mark.parametrize("path", FILES, ids=[p.name for p in FILES])
 def test_import_auto_scale_matches_core(bpy, core, path):
     require_operator(bpy, "painanim.import_bvh")
-    assert bpy.ops.painanim.import_bvh(filepath=str(path)) == {"FINISHED"}
+    assert bpy.ops.painanim.import_bvh(filepath=str(path), fps_mode="KEEP") == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
     factor, _unit = core.space.guess_scale(core.bvh.read(path))
     m = _check(bpy, core, path, ob, factor)
