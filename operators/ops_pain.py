@@ -196,6 +196,15 @@ class PAINANIM_OT_blend_clips(_TwoClips, bpy.types.Operator):
     align: EnumProperty(name="Alignment", items=props.ALIGN_ITEMS, default="ground",
                         description="How clip B is moved onto clip A before blending")
 
+    def fill_from_pain_tab(self, context) -> None:
+        """As for every two-clip operator, and Frame A left at 0 becomes the frame where
+        the blend ends on clip A's last frame: all of A plays, then B from Frame B."""
+        _TwoClips.fill_from_pain_tab(self, context)
+        a = bpy.data.actions.get(self.action_a)
+        if self.frame_a == 0 and a is not None:
+            lo, hi = a.frame_range
+            self.frame_a = max(0, int(round(hi - lo)) + 1 - self.blend_frames)
+
     @classmethod
     def poll(cls, context):
         return _poll_armature(cls, context)

@@ -203,7 +203,8 @@ def test_the_other_operators_do_not_hide_a_bake_and_clear_restores_it_all(bl, ba
     cls = getattr(bpy.types, f"PAINANIM_OT_{op}")
     if hasattr(cls, "fill_from_pain_tab"):
         # What the dialog opens with (headless bpy never calls invoke): the Pain tab's clips.
-        fields = SimpleNamespace(action_a="", action_b="")
+        fields = SimpleNamespace(action_a="", action_b="", frame_a=kwargs.get("frame_a", 0),
+                                 blend_frames=kwargs["blend_frames"])
         cls.fill_from_pain_tab(fields, bpy.context)
         assert (fields.action_a, fields.action_b) == (ob.painanim.walk_action.name, ob.painanim.reaction_action.name)
         kwargs = dict(kwargs, action_a=fields.action_a, action_b=fields.action_b)
@@ -328,3 +329,22 @@ def test_several_files_onto_an_armature_assign_the_first_and_keep_the_rest(bl, t
     wave, tired = (bpy.data.actions[p.stem] for p in (BANDAI_WAVE, BANDAI_TIRED))
     assert ob.animation_data.action == wave and not wave.use_fake_user
     assert tired.use_fake_user and tired.users == 1
+
+
+def test_blend_clips_starts_with_all_of_the_walk_then_the_reaction(bl):
+    """Blend Clips' dialog with nothing set: Clip A the Walk, played to its end, blended
+    into the Reaction from its first frame."""
+    bpy = bl.bpy
+    bpy.context.scene.render.fps = 30
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    p = bpy.context.view_layer.objects.active.painanim
+    fields = SimpleNamespace(action_a="", action_b="", frame_a=0, blend_frames=10)
+    bpy.types.PAINANIM_OT_blend_clips.fill_from_pain_tab(fields, bpy.context)
+    lo, hi = p.walk_action.frame_range
+    n_walk = int(round(hi - lo)) + 1
+    assert fields.frame_a == n_walk - 10
+    assert bpy.ops.painanim.blend_clips(action_a=fields.action_a, action_b=fields.action_b, frame_a=fields.frame_a,
+                                        blend_frames=10, result_name="walk then hit") == {"FINISHED"}
+    lo_r, hi_r = p.reaction_action.frame_range
+    lo_b, hi_b = bpy.data.actions["walk then hit"].frame_range
+    assert int(round(hi_b - lo_b)) + 1 == n_walk - 10 + int(round(hi_r - lo_r)) + 1
