@@ -191,6 +191,11 @@ class PainSettings:
     align: str = setting(
         "ground", "choice", label="Alignment", section="blending", items=ALIGN_ITEMS,
         description="How the clips are aligned before blending")
+    feet: str = setting(
+        "planted", "choice", label="Feet", section="blending", items=(
+            ("planted", "Planted", "A foot planted in the clips stays planted through the blends (leg IK)"),
+            ("blended", "As Blended", "The legs as the blends make them: a planted foot may slide")),
+        description="Whether feet planted in the clips are kept planted where the clips are blended")
     return_seconds: float = _seconds(
         1.0, "Return Blend", "Length of each partial blend back into the walk (legs, then upper body)",
         "blending", hi=10.0, soft_max=3.0)

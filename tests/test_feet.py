@@ -89,3 +89,74 @@ def test_the_reaction_clip_has_contacts_and_inputs_are_not_mutated():
     # the boxer stands, steps, falls and sits: mostly planted, never all the time
     share = c.planted.mean(axis=0)
     assert np.all((share > 0.6) & (share < 0.98))
+
+
+# -- planted feet in the result (pipeline/feet.py) ----------------------------------------------
+
+@pytest.fixture(scope="module")
+def walk_off_runs():
+    from painanim import pipeline
+    from painanim.settings import PainSettings
+
+    boxing = space.to_blender(read_clip(BOXING))
+    walk = space.to_blender(read_clip(WALKS["bandai_exhausted"]))
+    return (pipeline.make_it_hurt(walk, boxing, PainSettings(feet="blended")),
+            pipeline.make_it_hurt(walk, boxing, PainSettings()))
+
+
+def _heel_slides(motion, contacts_, heel, first, stop):
+    """Largest horizontal travel of a heel-planted ankle over one run in frames first..stop-1."""
+    pos = motion.world_positions()
+    worst = 0.0
+    for side in range(2):
+        ankle = pos[:, contacts_.ankles[side], :2]
+        for a, b in zip(*runs(heel[first:stop, side])):
+            h = ankle[first + a:first + b]
+            worst = max(worst, float(np.linalg.norm(h[:, None] - h[None], axis=-1).max()))
+    return worst
+
+
+def test_planted_feet_stay_planted_through_the_walk_off(walk_off_runs):
+    from painanim.pipeline import feet
+    from painanim.pipeline.sources import SourceFrames
+
+    blended, planted = walk_off_runs
+    src = SourceFrames(*planted.extras["source_frames"].T.copy())
+    body = [s for s in planted.stages if s[0] in feet.PLANTED_STAGES + ("approach", "impact", "hurt_loop",
+                                                                         "recovery")]
+    _, first, _ = planted.stage("lower_return")
+    stop = planted.stage("return")[1] + round(planted.motion.fps * 1.0)   # return_seconds: the upper body back
+    p = feet.plant_feet(blended.base_motion, src, body, planted.extras["walk"], planted.extras["reaction"], until=stop)
+    np.testing.assert_allclose(p.motion.rotations, planted.base_motion.rotations, atol=1e-12)
+    c = contacts.foot_contacts(planted.extras["walk"])
+    before = _heel_slides(blended.base_motion, c, p.heel, first, stop)
+    after = _heel_slides(planted.base_motion, c, p.heel, first, stop)
+    scale = planted.motion.figure_height() / 1.7
+    assert after <= max(0.02 * scale, 0.5 * before), f"heel slide {after:.3f} m (blended: {before:.3f} m)"
+
+
+def test_feet_pass_turns_only_the_legs_there_and_keeps_bones(walk_off_runs):
+    blended, planted = walk_off_runs
+    sk = planted.motion.skeleton
+    q0, q1 = blended.base_motion.rotations, planted.base_motion.rotations
+    changed = np.abs(q0 - q1).max(axis=2) > 0
+    frames = np.nonzero(changed.any(axis=1))[0]
+    joints = set(np.nonzero(changed.any(axis=0))[0].tolist())
+    c = contacts.foot_contacts(planted.extras["walk"])
+    legs = set()
+    for a in c.ankles:
+        legs |= {int(a), int(sk.parents[a]), int(sk.parents[sk.parents[a]])}
+    assert joints and joints <= legs
+    assert frames.min() >= planted.stage("lower_return")[1] and frames.max() < planted.report.full_return_frame
+    _, a, b = planted.stage("hurt_loop")
+    assert not changed[a:planted.stage("recovery")[2] + 1].any()    # the seated reaction is left as it is
+    np.testing.assert_array_equal(blended.base_motion.translations, planted.base_motion.translations)
+    # bone lengths exact; the knee never straighter than full extension
+    pos = planted.base_motion.world_positions()
+    for a in c.ankles:
+        shin, thigh = sk.parents[a], sk.parents[sk.parents[a]]
+        full = np.linalg.norm(sk.offsets[shin]) + np.linalg.norm(sk.offsets[a])
+        np.testing.assert_allclose(np.linalg.norm(pos[:, a] - pos[:, shin], axis=-1), np.linalg.norm(sk.offsets[a]))
+        assert np.linalg.norm(pos[:, a] - pos[:, thigh], axis=-1).max() < full
+    # after the full return the result is still the aligned walk
+    assert planted.report.final_walk_error < 1e-9 * planted.motion.figure_height()
