@@ -12,7 +12,7 @@ VERSION := $(shell sed -n 's/^version *= *"\(.*\)"/\1/p' blender_manifest.toml)
 # bpy 4.5 can hang at exit if a class stays registered: never let a run hang CI.
 TIMEOUT := timeout -k 30 1500
 
-.PHONY: venv test lint demo bench bench-blender package test-blender clean
+.PHONY: venv test lint demo bench bench-blender package test-blender clean quality
 
 venv: $(STAMP)
 
@@ -34,6 +34,11 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(TIMEOUT) $(PY) tools/bench.py
+
+# Every shared walk x the shared reaction clips x (default, left hand, long pain): the
+# animator's-eye figures (table) and stick-figure contact sheets in out/quality/.
+quality: $(STAMP)
+	$(TIMEOUT) $(PY) tools/quality.py --out out/quality
 
 package: $(STAMP)
 	mkdir -p dist

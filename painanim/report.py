@@ -161,6 +161,99 @@ class EventSummary(_Record):
 
 
 @dataclass
+class StageQuality(_Record):
+    """One body stage's feet, lean and travel figures and its sources' (docs/design.md §8;
+    :mod:`painanim.quality`); lengths in the motion's unit, speeds per second."""
+
+    stage: str
+    first: int
+    last: int
+    floor: float | None            # median lowest stance point - the reaction's floor (None: no stance)
+    floor_lowest: float | None     # the deepest stance frame's, likewise
+    source_floor: float | None     # the floor of the source frames feeding the stage (the nearer clip's), likewise
+    source_floor_lowest: float | None
+    slide: float                   # worst stance slide
+    source_slide: float | None     # ... of the clips feeding the stage (the larger)
+    glide: float                   # mean glide speed of the most planted foot point
+    source_glide: float | None
+    lean: float                    # median forward trunk lean, degrees (negative: backward)
+    travel_angle: float | None = None         # worst travel vs facing while walking, degrees
+    source_travel_angle: float | None = None  # ... of the walk frames feeding it
+
+
+@dataclass
+class FrozenGroup(_Record):
+    """A body group's longest still run while its sources move (docs/design.md §8)."""
+
+    group: str
+    seconds: float
+    frame: int
+    stage: str
+
+
+@dataclass
+class Boundary(_Record):
+    """The largest joint acceleration around a stage's first frame and its sources'."""
+
+    stage: str
+    frame: int
+    acceleration: float
+    source_acceleration: float
+    ratio: float
+
+
+@dataclass
+class Quality(_Record):
+    """The animator's-eye figures (docs/design.md §8; definitions in :mod:`painanim.quality`).
+    Lengths in the motion's unit; ``unit_scale`` is that unit per metre of a 1.7 m body."""
+
+    unit_scale: float
+    reaction_floor: float | None
+    stages: list[StageQuality]
+    frozen: list[FrozenGroup]
+    head_clearance: float | None      # the reaching arm's least distance to the head sphere (negative: inside)
+    head_inside_seconds: float
+    torso_clearance: float | None
+    torso_inside_seconds: float       # ... more than the margin inside the torso capsule
+    release_wrist_speed: float | None
+    source_wrist_speed: float | None
+    release_ratio: float | None
+    boundaries: list[Boundary]
+    worst_boundary_ratio: float
+    loop_repeats: int                 # 0.5 s windows of the loop that reappear later
+    loop_repeat_frame: int | None
+    walk_lean: float | None           # the walk clip's median forward lean while walking, degrees
+    over_limit: list = field(default_factory=list)   # names of the figures over their limits
+
+    def lines(self) -> list:
+        """``(text, over its limit)`` for the sidebar: the figures in plain words, lengths
+        in cm for a 1.7 m body."""
+        cm = 100.0 / self.unit_scale
+        bad = set(self.over_limit)
+        flagged = lambda prefix: any(b == prefix or b.startswith(prefix + ":") for b in bad)  # noqa: E731
+        out = []
+        for key, flag, fmt in (("floor", "floor", lambda s: f"Floor: {s.floor * cm:+.1f} cm in {s.stage}"),
+                               ("slide", "slide", lambda s: f"Foot slide: {s.slide * cm:.1f} cm in {s.stage}"),
+                               ("glide", "glide", lambda s: f"Foot glide: {s.glide * cm:.0f} cm/s in {s.stage}"),
+                               ("travel_angle", "travel",
+                                lambda s: f"Walks {s.travel_angle:.0f} deg off its facing in {s.stage}")):
+            rows = [s for s in self.stages if getattr(s, key) is not None]
+            if rows:
+                out.append((fmt(max(rows, key=lambda r: abs(getattr(r, key)))), flagged(flag)))
+        if self.head_clearance is not None:
+            out.append((f"Arm to head: {self.head_clearance * cm:+.1f} cm, inside {self.head_inside_seconds:.2f} s",
+                        flagged("head")))
+        frozen = max(self.frozen, key=lambda g: g.seconds, default=None)
+        if frozen is not None:
+            out.append((f"Longest still: {frozen.group.replace('_', ' ')} {frozen.seconds:.2f} s", flagged("frozen")))
+        if self.release_ratio is not None:
+            out.append((f"Release wrist: {self.release_ratio:.2f}x the clips'", flagged("release")))
+        out.append((f"Stage boundaries: {self.worst_boundary_ratio:.2f}x the clips' acceleration", flagged("boundary")))
+        out.append((f"Loop windows seen twice: {self.loop_repeats}", flagged("loop_repeat")))
+        return out
+
+
+@dataclass
 class PainReport(_Record):
     """Everything ``make_it_hurt`` chose and measured.  Frames are result frames at
     ``fps`` unless a name says ``source``; lengths in the motion's unit."""
@@ -211,6 +304,7 @@ class PainReport(_Record):
     impact_side_reason: str = ""        # ... and why
     unit: str = ""                      # the motion's unit ("m" in Blender, "file" as read)
     figure_height: float = 0.0          # standing height of the result's figure, in that unit
+    quality: Quality | None = None      # the animator's-eye figures (docs/design.md §8)
 
     def notices(self) -> list:
         """What an artist should look at, most important first: plain sentences (empty

@@ -227,6 +227,8 @@ def draw_last_bake(layout, rep) -> None:
     body.label(text=f"Hurt loop: {rep.loop.frames / rep.fps:.1f} s from {rep.loop_material}, "
                     f"{rep.loop.transitions_used} transitions")
     body.label(text=f"Back to the walk: {_length(rep, rep.final_walk_error)}")
+    for text, bad in rep.quality.lines() if rep.quality is not None else ():   # docs/design.md §8, flagged
+        body.label(text=text, icon="ERROR" if bad else "BLANK1")
 
 
 class PAINANIM_PT_tracks(_SubPanel, bpy.types.Panel):

@@ -162,7 +162,8 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
         done = release_at + max(sch.upper_blend, arm.profile.release[1] - arm.profile.release[0])
         figures = quality_figures(final, stages, sources, ctx.walk, ctx.reaction, s, ctx.fps,
                                   loop_frames=loop.frames, walk_aligned=off.walk, full_return=done, reach=arm.reach,
-                                  hand_info={"bone": arm.bone, "point": arm.point}, pop_table=pops)
+                                  hand_info={"bone": arm.bone, "point": arm.point}, pop_table=pops,
+                                  reaction_world=ctx.reaction_world)
     clock["total"] = time.perf_counter() - t_start
     changed = np.nonzero(np.any(np.abs(final.rotations - base.rotations) > 0, axis=(0, 2)))[0]
     hand_joints = tuple(int(j) for j in changed)

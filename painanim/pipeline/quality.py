@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import anatomy
+from .. import quality as _quality
 from .. import reach as _reach
 from ..motion import Motion
 from ..settings import PainSettings
@@ -140,7 +141,7 @@ def transition_list(stages, loop_frames, loop_first: int, source_frames, setting
 
 def quality_figures(final: Motion, stages, source_frames, walk: Motion, reaction: Motion, settings: PainSettings,
                     fps: float, *, loop_frames, walk_aligned: Motion, full_return: int, reach=None,
-                    hand_info=None, pop_table=None) -> dict:
+                    hand_info=None, pop_table=None, reaction_world=None) -> dict:
     """The quality figures of the result (docs/design.md §7, §8).
 
     ``transitions``: for every transition (:func:`transition_list`), the largest
@@ -158,7 +159,9 @@ def quality_figures(final: Motion, stages, source_frames, walk: Motion, reaction
     ``loop_back_to_back_repeats``: windows of
     ``REPEAT_WINDOW_SECONDS`` of loop source frames that play twice in a row.
     ``final_walk_error``: largest joint distance between the result and
-    ``walk_aligned`` after ``full_return``.  Does not mutate its inputs.
+    ``walk_aligned`` after ``full_return``.  ``quality``: the animator's-eye figures
+    (:func:`painanim.quality.measure`; ``reaction_world`` the prepared reaction's
+    forward kinematics, when known).  Does not mutate its inputs.
     """
     out = {}
     world = final.forward_kinematics()
@@ -213,4 +216,8 @@ def quality_figures(final: Motion, stages, source_frames, walk: Motion, reaction
     else:
         out["final_walk_error"] = 0.0
         out["final_walk_frames"] = 0
+    src = _as_array(source_frames)
+    out["quality"] = _quality.measure(final, stages, src[:, [WALK_A, WALK_B]], src[:, [REACTION_A, REACTION_B]], walk,
+                                      reaction, reach.side if reach is not None else settings.hand, world=world,
+                                      reaction_world=reaction_world)
     return out
