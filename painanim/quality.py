@@ -461,10 +461,16 @@ def loop_repeats(res: Clip, lo: int, hi: int, u: float) -> tuple:
     ii, jj = np.nonzero(np.triu(cand, k=w) & moving[:, None])
     steps = np.arange(w)
     hit = np.zeros(len(moving), dtype=bool)
-    for c in range(0, len(ii), 1024):
-        i, j = ii[c:c + 1024], jj[c:c + 1024]
-        gap = np.linalg.norm(rel[i[:, None] + steps] - rel[j[:, None] + steps], axis=-1).max(axis=(1, 2))
-        hit[i[gap < REPEAT_GAP * u]] = True
+    # Each window's candidates in rounds (its k-th candidate in round k), so a window
+    # found repeated early is not checked again: a loop of a few seconds of material has
+    # thousands of candidate pairs and most windows repeat at their first.
+    rank = np.arange(len(ii)) - np.searchsorted(ii, ii)
+    for k in range(int(rank.max()) + 1 if len(ii) else 0):
+        sel = (rank == k) & ~hit[ii]
+        for c in range(0, int(sel.sum()), 2048):
+            i, j = ii[sel][c:c + 2048], jj[sel][c:c + 2048]
+            gap = np.linalg.norm(rel[i[:, None] + steps] - rel[j[:, None] + steps], axis=-1).max(axis=(1, 2))
+            hit[i[gap < REPEAT_GAP * u]] = True
     first = np.flatnonzero(hit)
     return int(len(first)), (lo + int(first[0]) if len(first) else None)
 

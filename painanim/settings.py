@@ -212,6 +212,10 @@ class PainSettings:
     hand_seconds: float = _seconds(
         0.5, "Reach Time", "Duration of the reach and of the release (either is made longer where the arm "
         "would otherwise move much faster than the body around it)", "hand", hi=10.0, soft_max=2.0)
+    hunch: float = setting(
+        1.0, "number", label="Hunch", section="hand", unit="factor", min=0.0, max=3.0, soft_max=2.0,
+        description="How far the trunk bends around the struck spot while the character walks off in pain, "
+                    "easing as the pain fades (1: about 15 degrees of lean at the first steps; 0: upright)")
     hand_curve: str = setting(
         "ease_in_out", "choice", label="Reach Curve", section="hand", items=CURVE_ITEMS,
         description="Interpolation curve of the reach and release")

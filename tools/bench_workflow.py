@@ -46,6 +46,12 @@ def _bake_with_length(ob, frames_wanted):
     return dt, max(s.frame_end for s in p.stages)
 
 
+def _stage_costs(seconds: dict) -> str:
+    """The report's ``seconds`` (the core's steps, posture and quality included, and the
+    bake's writing) in milliseconds."""
+    return ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in seconds.items())
+
+
 def bench_bake() -> bool:
     import bpy
 
@@ -54,6 +60,7 @@ def bench_bake() -> bool:
     rep = ob.painanim.last_bake().seconds
     print(f"bake_pain end to end, {n:,} frames: {dt:.3f} s "
           f"(core {rep.get('total', 0):.3f} s, writing tracks {rep.get('bake_write', 0):.3f} s)")
+    print("  by stage: " + _stage_costs(rep))
     ob = _fresh_samples()
     _bake_with_length(ob, 600)
     times = []
@@ -66,6 +73,7 @@ def bench_bake() -> bool:
     ok = best < 0.150
     print(f"re-bake of {n} frames (interactive): best {best * 1000:.0f} ms of 5, median "
           f"{np.median(times) * 1000:.0f} ms (target < 150 ms: {'ok' if ok else 'BELOW TARGET'})")
+    print("  by stage (last re-bake): " + _stage_costs(ob.painanim.last_bake().seconds))
     return ok
 
 

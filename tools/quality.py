@@ -128,8 +128,9 @@ def _colours(motion, side: str) -> list:
     return col
 
 
-def draw_sheet(result, path: Path, title: str) -> Path:
-    """The contact sheet of one result (module doc)."""
+def draw_sheet(result, path: Path, title: str, frames=None) -> Path:
+    """The contact sheet of one result (module doc); ``frames``: the frames to draw
+    (default: one every 0.5 s, or more often on a long result)."""
     m, rep, q = result.motion, result.report, result.report.quality
     u, fps = q.unit_scale, m.fps
     pos, rot = m.forward_kinematics()
@@ -137,8 +138,8 @@ def draw_sheet(result, path: Path, title: str) -> Path:
     fwd = anatomy.facing(m, world=(pos, rot), window=int(round(0.25 * fps)))
     up = m.up_vector
     F = m.num_frames
-    step = max(int(round(0.5 * fps)), -(-F // 60))
-    frames = list(range(0, F, step))
+    if frames is None:
+        frames = list(range(0, F, max(int(round(0.5 * fps)), -(-F // 60))))
     rows = -(-len(frames) // COLS)
     cell_w, cell_h = 2 * VIEW_W, VIEW_H + LABEL_H
     top = 40

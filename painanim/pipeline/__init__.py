@@ -33,7 +33,7 @@ import numpy as np
 from ..motion import Motion, concat
 from ..report import PainReport
 from ..settings import PainSettings
-from . import approach, context, feet, hand, hurt_loop, impact, lower_return, recovery, return_, walk_off
+from . import approach, context, feet, hand, hurt_loop, impact, lower_return, posture, recovery, return_, walk_off
 from .context import Stage
 from .hand import ArmWindows, HandPlan
 from .quality import POP_LIMIT, Pops, quality_figures, transition_list
@@ -144,6 +144,8 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
     base = concat([p.motion for p in parts if p.motion is not None], imp.part.motion)
     sources = SourceFrames.concat(p.sources for p in parts)
     stages = _body_stages(parts)
+    with clock("posture"):
+        base = posture.hunch(ctx, base, lower_first, lower_first + off.lower_frames)
     with clock("feet"):
         base = feet.build(ctx, base, sources, stages)
     with clock("hand"):
