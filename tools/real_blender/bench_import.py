@@ -44,7 +44,8 @@ def best_of(fn, n):
 def main() -> int:
     walk = Path(os.environ["PAINANIM_SAMPLES"]) / "walk_cmu_131_01.bvh"
     path = long_bvh(walk, Path(tempfile.mkdtemp()))
-    ours = best_of(lambda: bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0, fps_mode="KEEP"), 3)
+    ours = best_of(lambda: bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0,
+                                                       fps_mode="KEEP"), 3)
     theirs = best_of(lambda: bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0), 2)
     # Same poses on a few frames: bone heads of both armatures.
     bpy.ops.wm.read_homefile(use_empty=True)
