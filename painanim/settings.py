@@ -156,6 +156,13 @@ class PainSettings:
         clip="walk", props=("walk_start", "walk_end"), custom=(1, 250),
         switch=("use_walk_range", "Walk Range"), auto="its longest steady walking stretch",
         description="First and last frame of the walk clip to use")
+    walk_off_heading: str = setting(
+        "clip", "choice", label="Walk-Off Heading", section="clips",
+        items=(("clip", "As in the Clip", "The walk restarts facing the way the hurt pose faces and follows the "
+                "walk clip's own heading"),
+               ("approach", "Keep the Approach's", "The character turns, while it starts walking, onto the way it "
+                "came, whichever way it ended up facing")),
+        description="Which way the character walks off after the pain")
     approach_seconds: float = _seconds(1.5, "Approach", "Walking before the hit", "timing", soft_max=10.0)
 
     # -- pain and its decay (docs/design.md §6) -----------------------------------------

@@ -8,8 +8,8 @@ import pytest
 from clips import read_clip
 
 from painanim import contacts, resample, space
-from painanim.motiongraph import runs
-from painanim.pipeline.walk import steady_start, walking_range
+from painanim.motiongraph import runs, stationary_frames
+from painanim.pipeline.walk import steady_start
 
 WALKS = {"cmu": "cmu/cmu_131_01_start_walk_stop.bvh", "bandai_normal": "bandai/bandai_d2_walk_normal.bvh",
          "bandai_tired": "bandai/bandai_d1_walk_tired.bvh", "bandai_exhausted": "bandai/bandai_d2_walk_exhausted.bvh"}
@@ -22,7 +22,10 @@ def _walk(name, fps=30):
 
 
 def _steady(m):
-    first, last = walking_range(m)
+    # the longest moving stretch (walking_range is the forward one: 1.8 s of the CMU take)
+    starts, stops = runs(~stationary_frames(m))
+    k = int(np.argmax(stops - starts))
+    first, last = int(starts[k]), int(stops[k] - 1)
     return steady_start(m, first, last), last
 
 

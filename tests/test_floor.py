@@ -39,9 +39,11 @@ def test_walk_stages_stand_on_the_reactions_floor(boxing, walk):
     reaction = r.extras["reaction"]
     floor = _stance_floor(reaction, reaction.world_positions())
     pos = r.motion.world_positions()
-    # the CMU walk's own stance height varies by ~3 cm along the clip (its gait cycle
-    # comes from later frames than its start): the return gets that margin
-    limits = {"approach": 0.015, "lower_return": 0.015, "return": 0.03 if walk == "cmu" else 0.015}
+    # the CMU walk's own stance height varies by ~3 cm along the clip (ankle and toe joints
+    # against the toe tips contacts.floor_height also reads): its forward stretch (frames
+    # 133-187 at 30 fps), where the approach and the return play, gets that margin
+    cmu = 0.035 if walk == "cmu" else 0.015
+    limits = {"approach": cmu, "lower_return": 0.015, "return": cmu}
     for name, limit in limits.items():
         _, a, b = r.stage(name)
         got = _stance_floor(r.motion, pos[a:b + 1])
@@ -81,7 +83,7 @@ def test_a_tpose_frame_0_is_left_out_of_the_walk_with_a_warning(boxing, walk, cu
     assert step[0] < 5 * np.median(step[:40]) + 1e-3          # frame 0 is no T-pose
     _, a, b = r.stage("approach")
     got = _stance_floor(r.motion, pos[a:b + 1])
-    limit = 0.03 if walk == "cmu" else 0.015   # the CMU walk's own stance height varies by ~3 cm (see above)
+    limit = 0.035 if walk == "cmu" else 0.015   # the CMU walk's own stance height varies by ~3 cm (see above)
     assert abs(got - floor) <= limit, f"approach floor {got:.3f} m vs the reaction's {floor:.3f} m"
 
 

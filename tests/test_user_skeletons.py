@@ -149,7 +149,9 @@ def test_an_automatic_hand_is_the_one_that_holds_the_struck_side():
     other hand holds it, on the plain take and (mirrored) on the mirrored one."""
     walk, box = read_clip(CMU), read_clip(BOXING)
     for clip, side, hand in ((box, "left", "right"), (mirrored(box), "right", "left")):
-        rep = pipeline.make_it_hurt(walk, clip, PainSettings(hand="auto")).report
+        # (the CMU walk from frame 456 at 120 fps, where its default range started before it
+        # became the take's forward stretch: the case where the nearer hand cannot hold)
+        rep = pipeline.make_it_hurt(walk, clip, PainSettings(hand="auto", walk_range=(456, 803))).report
         assert (rep.impact_side, rep.hand) == (side, hand)
         assert f"the {hand} hand holds it" in rep.impact_side_reason
         assert rep.hand_options.arm_swing_ratio <= 1.5 and max(rep.hand_options.pop_ratio) <= 1.25

@@ -1,40 +1,96 @@
 """The walk clip as the timeline plays it (docs/design.md §9).
 
-The approach walks, and the walk that the return blends into restarts, from where the
-walk clip's walking stretch is steady (:func:`steady_start`), the restart's playback
-speed ramping from 0 to 1 (:func:`restart_times`).  When the walking stretch runs out,
-the walk is looped over a gait cycle found in it (:func:`walk_cycle`: the pair of frames
-whose postures and velocities match best, at least ``WALK_CYCLE_SECONDS`` apart), each
-jump aligned and blended (:func:`walk_source`).
+The walking stretch is the clip's longest stretch of forward walking
+(:func:`walking_range`: moving, travelling within ``FORWARD_DEGREES`` of the facing,
+turning slower than ``TURN_DEGREES_PER_SECOND``), so that neither the approach nor the
+restart starts from a sideways step, a turn on the spot or a U-turn.  The approach walks,
+and the walk that the return blends into restarts, from where that stretch is steady
+(:func:`steady_start`), the restart's playback speed ramping from 0 to 1
+(:func:`restart_times`).  When the walking stretch runs out, the walk is looped over a
+gait cycle found in it (:func:`walk_cycle`: the pair of frames whose postures and
+velocities match best, at least ``WALK_CYCLE_SECONDS`` apart), each jump aligned and
+blended (:func:`walk_source`).  :func:`steer` turns a walk along its way (its path and
+its facing together), which the walk-off uses to keep a heading.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .. import anatomy, contacts, curves, motiongraph, quat
 from .. import blend as _blend
-from .. import contacts, curves, motiongraph
 from ..motion import Motion, concat
 
 WALK_CYCLE_SECONDS = 0.8    # shortest gait cycle the walk is looped over
 WALK_JUMP_SECONDS = 0.2     # blend at each jump of the looped walk
 WALK_SEARCH_SECONDS = 6.0   # the gait cycle is searched in the walking stretch's last seconds
 STEADY_SPEED = 0.9          # the walk is used from where its speed reaches this share of its median
+FORWARD_DEGREES = 30.0      # forward walking: the travel within this of the facing...
+TURN_DEGREES_PER_SECOND = 45.0  # ...and the heading (over 1 s) turning slower than this
+HEADING_SECONDS = 1.0       # the heading of a walk is its facing averaged over this (a gait cycle)
+MIN_FORWARD_SECONDS = 1.6   # a forward stretch shorter than this (two gait cycles) is not used
+
+
+def ground_velocity(W: Motion, seconds: float = 0.5, world=None) -> np.ndarray:
+    """The root-motion joint's ground-plane velocity ``(F, 3)`` (units per second), its
+    displacement over ``seconds`` centred on each frame (shortened at the clip's ends).
+    Does not mutate ``W``."""
+    root = W.root_positions(world)
+    F = len(root)
+    if F < 2:
+        return np.zeros((F, 3))
+    half = max(1, int(round(seconds * W.fps / 2.0)))
+    i = np.arange(F)
+    a, b = np.clip(i - half, 0, F - 1), np.clip(i + half, 0, F - 1)
+    v = (root[b] - root[a]) * (W.fps / (b - a))[:, None]
+    up = W.up_vector
+    return v - (v @ up)[:, None] * up
+
+
+def forward_frames(W: Motion, world=None) -> np.ndarray:
+    """``(F,)`` bool: frames where the walk walks forward: the root moves (not
+    :func:`motiongraph.stationary_frames`), its travel (over 0.5 s) is within
+    ``FORWARD_DEGREES`` of the facing (averaged over ``HEADING_SECONDS``) and that
+    heading turns slower than ``TURN_DEGREES_PER_SECOND``.  Does not mutate ``W``."""
+    world = world if world is not None else W.forward_kinematics()
+    half = max(1, int(round(HEADING_SECONDS * W.fps / 2.0)))
+    fwd = anatomy.facing(W, world=world, window=half)
+    vel = ground_velocity(W, 0.5, world)
+    speed = np.linalg.norm(vel, axis=-1)
+    cos = np.sum(vel * fwd, axis=-1) / np.maximum(speed, 1e-300)
+    turn = np.abs(np.gradient(np.unwrap(anatomy.heading(W, world=world, window=half)))) * W.fps \
+        if W.num_frames > 1 else np.zeros(W.num_frames)
+    moving = ~motiongraph.stationary_frames(W, world=world)
+    return moving & (cos >= np.cos(np.radians(FORWARD_DEGREES))) & (turn <= np.radians(TURN_DEGREES_PER_SECOND))
+
+
+def _longest_run(mask: np.ndarray):
+    """``(first, last)`` of the longest run of True in ``mask``, or None."""
+    starts, stops = motiongraph.runs(mask)
+    if not len(starts):
+        return None
+    k = int(np.argmax(stops - starts))
+    return int(starts[k]), int(stops[k] - 1)
 
 
 def walking_range(walk: Motion) -> tuple:
-    """(first, last) frames of the walk clip's longest stretch of moving root, frames
-    that are not part of the motion (``contacts.stray_frames``) left out with a warning.
+    """(first, last) frames of the walk clip's longest stretch of forward walking
+    (:func:`forward_frames`), or, when none lasts ``MIN_FORWARD_SECONDS``, of moving root;
+    frames that are not part of the motion (``contacts.stray_frames``) left out with a
+    warning.
 
     Raises ValueError when the root never moves.  Does not mutate ``walk``.
     """
-    moving = contacts.without_stray(~motiongraph.stationary_frames(walk), walk, "the default walk range")
-    starts, stops = motiongraph.runs(moving)
-    runs = list(zip(starts.tolist(), (stops - 1).tolist()))
-    if not runs:
+    world = walk.forward_kinematics()
+    moving = contacts.without_stray(~motiongraph.stationary_frames(walk, world=world), walk,
+                                    "the default walk range", world)
+    best = _longest_run(moving & forward_frames(walk, world))
+    if best is not None and best[1] - best[0] + 1 >= MIN_FORWARD_SECONDS * walk.fps:
+        return best
+    best = _longest_run(moving)
+    if best is None:
         raise ValueError(f"the walk clip {walk.name!r} never moves; give walk_range")
-    first, last = max(runs, key=lambda r: r[1] - r[0])
-    return int(first), int(last)
+    return best
 
 
 def walk_cycle(W: Motion, first: int, last: int) -> tuple:
@@ -132,3 +188,30 @@ def restart_times(num_frames: int, ramp: int, curve: str) -> np.ndarray:
     if ramp > 1:
         pos[ramp:] = np.round(pos[ramp - 1]) + np.arange(1, num_frames - ramp + 1)
     return pos
+
+
+def walk_heading(W: Motion, world=None) -> np.ndarray:
+    """``(F,)`` radians, unwrapped: the walk's heading, its facing averaged over
+    ``HEADING_SECONDS`` (the pelvis's yaw swing of each step averages out).  Does not
+    mutate ``W``."""
+    half = max(1, int(round(HEADING_SECONDS * W.fps / 2.0)))
+    return np.unwrap(anatomy.heading(W, world=world, window=half))
+
+
+def steer(W: Motion, turn) -> Motion:
+    """``W`` turned along its way by ``turn`` ``(F,)`` radians about the up axis, frame
+    by frame: each frame's facing turns by ``turn[f]`` and each step of the root-motion
+    joint's ground path by the turn of the frame it starts from, so the path bends with
+    the facing (travel and facing keep their angle) and frame 0 stays where it is.
+    Returns a new Motion; ``W`` is not mutated."""
+    turn = np.asarray(turn, dtype=float)
+    root = W.root_positions()
+    up = W.up_vector
+    q = _blend.yaw(W, turn)
+    step = np.diff(root, axis=0)
+    step -= (step @ up)[:, None] * up
+    path = root.copy()
+    path[1:] = root[0] + np.cumsum(quat.rotate(q[:-1], step), axis=0)
+    path += (root @ up)[:, None] * up - (path @ up)[:, None] * up
+    move = _blend.Alignment(q, root, path - root)
+    return _blend.transform_root(W, move)

@@ -1,10 +1,17 @@
 """The walk the return blends into (docs/design.md §6, §9), shared by ``lower_return``
 and ``return``.
 
-The walk restarts from where the walk clip's walking stretch is steady, its playback
-speed ramping from 0 to 1 over ``walk_restart_seconds`` (the ramp's advance is a whole
-number of frames, so afterwards the walk shows the clip's own frames), aligned (ground
-plane and heading) on the last hurt pose.  The lower body (root and legs) blends into it
+The walk restarts from where the walk clip's forward walking stretch is steady, its
+playback speed ramping from 0 to 1 over ``walk_restart_seconds`` (the ramp's advance is a
+whole number of frames, so afterwards the walk shows the clip's own frames), aligned
+(ground plane and heading) on the last hurt pose; turns that only the walk clip makes
+are left out of its automatic range (:func:`walk.walking_range`).  ``walk_off_heading =
+"clip"`` (the default) plays the walk's own heading from the hurt pose on; with
+``"approach"`` and the ``ground`` alignment it turns, path and facing together
+(:func:`walk.steer`), onto the approach's heading over the restart (longer for a wide
+turn, at most ``TURN_DEGREES_PER_SECOND``).  (The turn swings a planted foot about the
+root; the planted-feet pass then corrects a slide that can make a knee jump, which is
+why it is not the default.)  The lower body (root and legs) blends into it
 first over ``return_seconds`` while the upper body holds the last hurt pose; once the
 pain is below ``theta_upper`` the upper body follows over the same time.
 """
@@ -21,7 +28,9 @@ from ..motion import Motion
 from .alive import living_hold
 from .context import Context, StagePart
 from .sources import SourceFrames
-from .walk import restart_times, walk_source
+from .walk import HEADING_SECONDS, restart_times, steer, walk_heading, walk_source
+
+TURN_DEGREES_PER_SECOND = 60.0   # the walk-off turns onto the approach's heading no faster than this
 
 
 @dataclass(frozen=True)
@@ -63,6 +72,27 @@ def _weights(ctx: Context, n_tail: int, n_lower: int) -> np.ndarray:
     return ramp_low[:, None] * lower[None] + ramp_up[:, None] * upper[None]
 
 
+def _turn(ctx: Context, aligned: Motion) -> np.ndarray:
+    """``(n,)`` radians to :func:`walk.steer` the aligned walk-off by (see the module
+    docstring); zeros with ``walk_off_heading = "clip"`` or an alignment other than
+    ``ground``."""
+    s, sch, rg = ctx.settings, ctx.schedule, ctx.ranges
+    n = aligned.num_frames
+    if s.walk_off_heading != "approach" or s.align != "ground" or n < 2:
+        return np.zeros(n)
+    # The approach's heading at the hit, over a whole window (the walk as it would go on).
+    half = int(round(HEADING_SECONDS * ctx.fps / 2.0))
+    approach, _ = walk_source(ctx.walk, rg.walk_start, rg.walk_last, sch.approach + half, s.blend_curve,
+                              rg.walk_cycle)
+    goal = walk_heading(approach)[sch.approach - 1]
+    own = walk_heading(aligned)
+    wide = np.abs(_blend._wrap(goal - own[0]))
+    n_turn = min(n, max(sch.restart, int(round(np.degrees(wide) / TURN_DEGREES_PER_SECOND * ctx.fps))))
+    ramp = np.ones(n)
+    ramp[:n_turn] = curves.ratio(s.blend_curve, n_turn)
+    return ramp * _blend._wrap(goal - own[0])
+
+
 def prepare(ctx: Context, last_two: Motion, n_lower: int, last_reaction_frame: int) -> WalkOff:
     """The walk-off after the hurt part's last two frames ``last_two``: ``n_lower``
     frames of lower_return, then the return and ``schedule.final_walk`` frames of plain
@@ -75,6 +105,7 @@ def prepare(ctx: Context, last_two: Motion, n_lower: int, last_reaction_frame: i
     need = int(np.ceil(times[-1])) + 2
     walk_out, walk_out_src = walk_source(ctx.walk, rg.walk_start, rg.walk_last, need, s.blend_curve, rg.walk_cycle)
     aligned = _blend.align(resample.sample(walk_out, times), 0, last_pose, 0, s.align)
+    aligned = steer(aligned, _turn(ctx, aligned))
     weights = _weights(ctx, n_tail, n_lower)
     sources = SourceFrames.empty(n_tail)
     near = np.clip(np.round(times).astype(np.int64), 0, len(walk_out_src) - 1)
