@@ -25,6 +25,9 @@ through a motion graph, one module per step:
 5. :mod:`.synthesis`: the walk's frames **blended** at each transition
    (:func:`blend_transitions`), the root carried continuously across them
    (:func:`synthesize_loop`, :func:`loop_graph`).
+6. :mod:`.variation`: seeded **variation** on top (:func:`vary`): timing 0.9-1.1x and a slow
+   rocking of the trunk, faded out at both ends; :mod:`.repeat` measures what still
+   repeats (:func:`motion_repeats`: 0.5-s windows that reappear within 1 cm, any offset).
 
 Beyond the paper: the heading can optionally be removed from the posture distance
 (``remove_heading=True``); it is off by default because the loop plays every frame in
@@ -62,6 +65,7 @@ from .graph import (
     threshold_cap,
 )
 from .prune import strongly_connected_components
+from .repeat import REPEAT_TOLERANCE_M, REPEAT_WINDOW_SECONDS, Repeats, motion_repeats, repeated_windows
 from .stationary import (
     LoopSelection,
     default_delta,
@@ -73,6 +77,7 @@ from .stationary import (
     stationary_frames,
 )
 from .synthesis import LoopGraph, LoopReport, blend_transitions, loop_graph, synthesize_loop
+from .variation import vary
 from .walk import random_walk
 
 __all__ = [
@@ -85,5 +90,6 @@ __all__ = [
     "LoopSelection", "default_delta", "default_speed_threshold", "ground_speed", "longest_stationary_stretch",
     "runs", "selective_loop", "stationary_frames",
     "LoopGraph", "LoopReport", "blend_transitions", "loop_graph", "synthesize_loop",
-    "random_walk",
+    "random_walk", "vary",
+    "REPEAT_TOLERANCE_M", "REPEAT_WINDOW_SECONDS", "Repeats", "motion_repeats", "repeated_windows",
 ]
