@@ -28,7 +28,7 @@ capsule        segment                                                 radius
 
 The arm capsules are named with the side's letter (``forearm_r``, ``hand_l`` ...).
 Radii are shares of :func:`painanim.anatomy.figure_height` taken from a real adult
-(on a 1.7 m body: neck 5.4 cm, trunk 11 cm, upper arm 4.4 cm, forearm 3.4 cm, fingers
+(on a 1.7 m body: neck 5.4 cm, trunk 11 cm, upper arm 4.4 cm, forearm 3.1 cm, fingers
 0.85 cm).  Two are tied to the skeleton instead: ``r_head`` is the hand's
 (:func:`painanim.anatomy.head_radius` or the setting), so the palm that rests on the
 impact point rests on this head's surface; and the trunk is made no wider than the
@@ -60,7 +60,7 @@ NECK = 0.032         # 5.4: a neck of 34 cm girth
 TORSO = 0.065        # 11: half a chest's depth and a bit (23 cm deep, 32 cm broad)
 TORSO_MIN = 0.03     # 5.1: the least trunk radius, however narrow the shoulders
 UPPER_ARM = 0.026    # 4.4: an upper arm of 28 cm girth
-FOREARM = 0.02       # 3.4: the forearm's mean (elbow 4.2, wrist 2.6)
+FOREARM = 0.018      # 3.1: the forearm near the wrist, where it meets the head (elbow 4.2, wrist 2.6)
 FINGERS = 0.005      # 0.85
 HAND_OF_PALM = 0.8   # the hand's radius over the palm depth (anatomy.PALM_DEPTH of its length)
 UPPER_ARM_FROM = 0.25  # the upper arm's capsule starts this share down the bone
@@ -187,38 +187,32 @@ def _local_direction(rot, vectors) -> np.ndarray:
     return mean / n if n > 0.0 else mean
 
 
+def _dot(x, y) -> np.ndarray:
+    return np.einsum("...i,...i->...", x, y)
+
+
 def segment_distance(p0, p1, q0, q1) -> np.ndarray:
     """Shortest distances between segments ``p0-p1`` and ``q0-q1`` (``(..., 3)``
-    arrays that broadcast), vectorised; a segment may be a point."""
+    arrays that broadcast), vectorised; a segment may be a point.
+
+    Ericson's closest points (the lines' closest pair, the second parameter clamped),
+    with the first parameter always recomputed for the clamped second, which also
+    covers points and parallel segments; the squared distance from its expansion."""
     d1 = p1 - p0
     d2 = q1 - q0
     r = p0 - q0
-    a = np.sum(d1 * d1, -1)
-    e = np.sum(d2 * d2, -1)
-    f = np.sum(d2 * r, -1)
-    c = np.sum(d1 * r, -1)
-    b = np.sum(d1 * d2, -1)
-    eps = 1e-24 * np.maximum(np.maximum(a, e), 1e-300)
-    pa = a > eps   # the first segment has a length
-    pe = e > eps   # the second one has
-    sa = np.where(pa, a, 1.0)
-    se = np.where(pe, e, 1.0)
+    a = _dot(d1, d1)
+    e = _dot(d2, d2)
+    b = _dot(d1, d2)
+    c = _dot(d1, r)
+    f = _dot(d2, r)
+    tiny = 1e-300
     denom = a * e - b * b
-    # Ericson's closest points: s on the lines' closest pair, clamped (parallel: 0) ...
-    s = np.where(denom > 1e-12 * a * e, np.clip((b * f - c * e) / np.where(denom > 0.0, denom, 1.0), 0.0, 1.0), 0.0)
-    t = (b * s + f) / se
-    # ... then t clamped and s recomputed for it.
-    t_c = np.clip(t, 0.0, 1.0)
-    s = np.where(t_c != t, np.clip((b * t_c - c) / sa, 0.0, 1.0), s)
-    t = t_c
-    # A point against a segment, and two points.
-    s = np.where(pa & ~pe, np.clip(-c / sa, 0.0, 1.0), s)
-    t = np.where(pa & ~pe, 0.0, t)
-    t = np.where(~pa & pe, np.clip(f / se, 0.0, 1.0), t)
-    s = np.where(~pa, 0.0, s)
-    t = np.where(~pa & ~pe, 0.0, t)
-    diff = (p0 + s[..., None] * d1) - (q0 + t[..., None] * d2)
-    return np.linalg.norm(diff, axis=-1)
+    s = np.where(denom > 1e-12 * a * e, np.clip((b * f - c * e) / np.maximum(denom, tiny), 0.0, 1.0), 0.0)
+    t = np.clip((b * s + f) / np.maximum(e, tiny), 0.0, 1.0)
+    s = np.clip((b * t - c) / np.maximum(a, tiny), 0.0, 1.0)
+    sq = _dot(r, r) + s * (s * a + 2.0 * c) + t * (t * e - 2.0 * f) - 2.0 * s * t * b
+    return np.sqrt(np.maximum(sq, 0.0))
 
 
 def clearance(motion: Motion, limbs=None, volumes=VOLUMES, body: Body = None, world=None) -> np.ndarray:
