@@ -24,7 +24,7 @@ import numpy as np
 from ..painanim import pipeline
 from ..painanim.settings import PainSettings
 from . import nla, readback, scene
-from .rig import rig_from_armature
+from .rig import body_rig, rig_from_armature
 
 HAND_TRACK = "hand"
 
@@ -82,6 +82,7 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     rig = rig_from_armature(ob)
     _, walk = read_clip(ob, walk_action, rig, context)
     _, reaction = read_clip(ob, reaction_action, rig, context)
+    rig, (walk, reaction) = body_rig(ob, rig, (walk, reaction))  # face, fingers at rest: left out
     s = settings or PainSettings(fps=scene.scene_fps(context.scene))
     if s.fps is None or abs(s.fps - scene.scene_fps(context.scene)) > 1e-6:
         # Keys land one per scene frame: bake at the scene's rate.

@@ -15,7 +15,7 @@ import bpy
 
 import numpy as np
 
-from ..painanim import armature
+from ..painanim import armature, roles
 from ..painanim.motion import Motion, Skeleton, reorder_joints
 
 
@@ -63,27 +63,42 @@ def blender_names(names) -> list:
     return out
 
 
-def rig_from_armature(ob, *, single_root=True) -> Rig:
+def rig_from_armature(ob, *, single_root=True, bones=None) -> Rig:
     """Read an armature object's rest pose into a :class:`Rig` (nothing is changed).
 
-    ``single_root``: raise ValueError for an armature with several root bones (what
-    PainAnim's bakes and retargeting need); the importer's own multi-figure armatures
-    pass False.
+    ``single_root``: for an armature with several root bones, the Rig holds only the
+    body's hierarchy, found by bone roles (:func:`roles.body_hierarchy`); the other
+    roots' bones are not part of it, so nothing PainAnim writes touches them.  Raises
+    ValueError when no root holds a body.  The importer's own multi-figure armatures
+    pass False (every bone).  ``bones``: only these bone names (a set closed under
+    parents, e.g. :func:`body_rig`'s), a bone that lost its children getting an End Site
+    at its tail.
     """
-    bones = ob.data.bones
-    n = len(bones)
-    names = [b.name for b in bones]
+    data = ob.data.bones
+    n = len(data)
+    names = [b.name for b in data]
     index = {nm: i for i, nm in enumerate(names)}
     mats = np.empty(n * 16, dtype=np.float32)
-    bones.foreach_get("matrix_local", mats)
+    data.foreach_get("matrix_local", mats)
     tails = np.empty(n * 3, dtype=np.float32)
-    bones.foreach_get("tail_local", tails)
-    parents = [index[b.parent.name] if b.parent else -1 for b in bones]
-    skel, rest_q = armature.skeleton_from_bones(names, parents, mats.astype(float).reshape(n, 4, 4).transpose(0, 2, 1),
-                                                tails.astype(float).reshape(n, 3))
-    roots = int(np.count_nonzero(skel.parents < 0))
-    if roots > 1 and single_root:
-        raise ValueError(f"armature {ob.name!r} has {roots} root bones; PainAnim needs one root")
+    data.foreach_get("tail_local", tails)
+    parents = np.array([index[b.parent.name] if b.parent else -1 for b in data], dtype=np.int64)
+    mats = mats.astype(float).reshape(n, 4, 4).transpose(0, 2, 1)
+    tails = tails.astype(float).reshape(n, 3)
+    if bones is not None:
+        sel = np.array(sorted(index[b] for b in bones), dtype=np.int64)
+        remap = np.full(n, -1)
+        remap[sel] = np.arange(len(sel))
+        names, parents = [names[i] for i in sel], np.where(parents[sel] >= 0, remap[parents[sel]], -1)
+        mats, tails = mats[sel], tails[sel]
+    skel, rest_q = armature.skeleton_from_bones(names, parents, mats, tails)
+    if single_root and np.count_nonzero(skel.parents < 0) > 1:
+        try:
+            keep = roles.body_hierarchy(skel)
+        except ValueError as exc:
+            raise ValueError(f"armature {ob.name!r}: {exc}") from None
+        skel = roles.subtree(skel, keep[0])[1]
+        rest_q = rest_q[keep]
     return Rig(skel, rest_q)
 
 
@@ -137,3 +152,19 @@ def build_armature(context, skeleton: Skeleton, name: str, *, collection=None, r
                                          np.tile([1.0, 0.0, 0.0, 0.0], (1, J, 1)), fps=1.0),
                                   rig.skeleton.names).skeleton
     return ob, rig
+
+
+def body_rig(ob, rig: Rig, motions) -> tuple:
+    """``(Rig, motions)`` with only the bones that take part in ``motions`` (Motions on
+    ``rig``'s skeleton, :func:`roles.moving_body`): the bake works and keys on these,
+    and the rest (face and finger bones hanging at rest) are left as they are.  Returns
+    the inputs themselves when every bone takes part.  Does not mutate them.
+    """
+    keep = roles.moving_body(rig.skeleton, motions)
+    if len(keep) == len(rig.skeleton):
+        return rig, list(motions)
+    small = rig_from_armature(ob, bones=[rig.skeleton.names[j] for j in keep])
+    order = np.array([rig.skeleton.index(nm) for nm in small.skeleton.names], dtype=np.int64)
+    out = [m.replace(skeleton=small.skeleton, translations=m.translations[:, order],
+                     rotations=m.rotations[:, order]) for m in motions]
+    return small, out

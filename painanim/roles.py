@@ -141,7 +141,7 @@ class RoleMap:
     """Which joint plays which role on one skeleton.
 
     rig       the rig map that matched ("cmu", "bandai", "assimp", "mixamo", "rigify",
-              "lafan1", "games105", "100style") or "generic"
+              "lafan1", "games105", "100style", "character_creator") or "generic"
     roles     role -> joint name, only for the roles found
     unmapped  joint names without a role, in skeleton order
     variant   the naming variant inside the rig family (e.g. "cgspeed-3dsmax")
@@ -486,11 +486,16 @@ def _spine_roles(shape, path: list) -> dict:
 
 
 def _head_roles(shape, skeleton: Skeleton, neck_branch: int) -> dict:
-    """head (a joint called "head" wins, else the chain's end) and neck along the branch."""
+    """head (a joint called "head" wins, else the chain's end) and neck along the branch.
+
+    The chain goes on through a helper-named joint when it is the only way to body
+    joints (Character Creator's neck is ``NeckTwist01``, ``NeckTwist02``, ``Head``)."""
     chain = [neck_branch]
     k = neck_branch
     while True:
         kids = [c for c in shape.children[k] if not shape.helper[c]]
+        if not kids:
+            kids = [c for c in shape.children[k] if shape.body[c]]
         if len(kids) != 1:
             break
         k = kids[0]
@@ -654,6 +659,75 @@ def _detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:
     unmapped = [n for n in skeleton.names if n not in taken]
     return RoleMap(rig=rig, roles=roles, unmapped=unmapped, variant=variant,
                    guessed=[g for g in guessed if g in roles and g not in overridden], overridden=overridden)
+
+
+# -- the body among several roots -------------------------------------------------------------------------
+def subtree(skeleton: Skeleton, root: int) -> tuple:
+    """``(joints, Skeleton)``: the joint indices of ``root`` and everything below it, and
+    those joints as a Skeleton of their own (``root`` its joint 0, with its rest
+    position as offset).  Does not mutate ``skeleton``."""
+    joints = skeleton.descendants(root)
+    remap = {j: i for i, j in enumerate(joints)}
+    parents = [remap.get(int(skeleton.parents[j]), -1) for j in joints]
+    offsets = skeleton.offsets[joints].copy()
+    offsets[0] = skeleton.rest_positions()[root]
+    layout = None if skeleton.channel_layout is None else [list(skeleton.channel_layout[j]) for j in joints]
+    sub = Skeleton([skeleton.names[j] for j in joints], parents, offsets, skeleton.end_sites[joints].copy(),
+                   [skeleton.rot_orders[j] for j in joints], skeleton.position_channels[joints].copy(), layout)
+    return joints, sub
+
+
+def body_hierarchy(skeleton: Skeleton) -> list:
+    """The joints of the body: with one root, all of them; with several (a rig whose IK
+    targets, props or helpers hang from roots of their own), the root subtree whose
+    detected roles (:func:`detect`) cover the most core roles, then the most roles.
+    A body is a subtree with a pelvis and both thighs.  Returns sorted joint indices;
+    raises ValueError naming the roots when no subtree is a body, or when two have every
+    core role (two figures: which one is meant?).  Does not mutate ``skeleton``."""
+    roots = [int(r) for r in np.nonzero(skeleton.parents < 0)[0]]
+    if len(roots) == 1:
+        return list(range(len(skeleton)))
+    bodies = []
+    for r in roots:
+        joints, sub = subtree(skeleton, r)
+        found = detect(sub).roles if len(joints) >= 5 else {}
+        if all(k in found for k in ("pelvis", "thigh_l", "thigh_r")):
+            bodies.append((sum(k in found for k in CORE_ROLES), len(found), joints))
+    if not bodies:
+        raise ValueError(f"none of its {len(roots)} root bones holds a body (a pelvis with two legs)")
+    bodies.sort(key=lambda b: b[:2], reverse=True)
+    if len(bodies) > 1 and bodies[1][0] == len(CORE_ROLES):
+        names = ", ".join(skeleton.names[b[2][0]] for b in bodies if b[0] == len(CORE_ROLES))
+        raise ValueError(f"several of its {len(roots)} root bones hold a whole body ({names}); PainAnim "
+                         f"animates one figure")
+    return bodies[0][2]
+
+
+def moving_body(skeleton: Skeleton, motions, rolemap: RoleMap = None, *, atol: float = 1e-6) -> list:
+    """The joints that take part in ``motions`` (Motions on ``skeleton``): every joint
+    with a role (``rolemap``, default :func:`detect`), every joint whose local rotation
+    or translation leaves its rest in any frame of any motion, and their ancestors.
+
+    What is left out are subtrees that only hang at rest from the body, such as a
+    meta-rig's 100 face bones and its fingers under clips without them: kept, their
+    positions would outweigh the rest of the body in every posture distance (the hurt
+    loop's motion graph sums over joints, docs/design.md §5).  Returns sorted joint
+    indices, closed under parents; does not mutate its inputs.
+    """
+    rm = rolemap or detect(skeleton)
+    keep = np.zeros(len(skeleton), dtype=bool)
+    keep[0] = True
+    for name in rm.roles.values():
+        keep[skeleton.index(name)] = True
+    for m in motions:
+        keep[m.hips_index()] = True
+        turned = np.abs(np.abs(m.rotations[..., 0]) - 1.0) > atol
+        moved = np.abs(m.translations - skeleton.offsets).max(axis=-1) > atol
+        keep |= (turned | moved).any(axis=0)
+    for j in range(len(skeleton) - 1, 0, -1):
+        if keep[j] and skeleton.parents[j] >= 0:
+            keep[skeleton.parents[j]] = True
+    return [int(j) for j in np.nonzero(keep)[0]]
 
 
 # -- body regions ------------------------------------------------------------------------------------------

@@ -476,7 +476,8 @@ def test_rolemap_accessors():
 
 def test_rig_maps_are_data_files_one_per_family():
     files = sorted(p.stem for p in roles.RIGMAP_DIR.iterdir())
-    assert files == sorted(["cmu", "bandai", "assimp", "mixamo", "rigify", "lafan1", "games105", "100style"])
+    assert files == sorted(["cmu", "bandai", "assimp", "mixamo", "rigify", "lafan1", "games105", "100style",
+                           "character_creator"])
     assert {m["rig"] for m in roles.rig_maps()} == set(files)
     for m in roles.rig_maps():
         for v in m["variants"]:
