@@ -42,7 +42,7 @@ def read_clip(ob, action, rig, context):
     if f1 <= f0:
         raise BakeError(f"action {action.name!r} has fewer than two frames")
     motion = readback.read_motion(ob, action, None, rig=rig, frame_range=(f0, f1), fps=scene.scene_fps(context.scene))
-    if not readback.animates_bones(action, rig.skeleton.names):
+    if not readback.animates_bones(action, rig.keyed_names):
         raise BakeError(f"action {action.name!r} does not animate the bones of {ob.name!r}; import it onto "
                         f"this armature first (Import BVH with Target: Active Armature)")
     return f0, motion

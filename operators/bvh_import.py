@@ -21,7 +21,7 @@ import numpy as np
 
 from ..painanim import bvh, pose, resample, space
 from ..painanim.motion import reorder_joints
-from . import keys, nla, scene
+from . import control_rig, keys, nla, scene
 from .rig import MAX_NAME_BYTES, blender_names, build_armature, rig_from_armature
 
 FPS_MODES = (
@@ -368,6 +368,11 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
 
     if ob.type != "ARMATURE":
         raise ValueError(f"{ob.name!r} is not an armature")
+    if control_rig.is_control_rig(ob):  # a generated Rigify rig: key its FK controls
+        return control_rig.load_onto(context, ob, motion, name, filepath, frame_start=frame_start,
+                                     action_name=action_name, fps_mode=fps_mode, roles=roles,
+                                     target_roles=target_roles, update_scene_range=update_scene_range,
+                                     cyclic=cyclic, source_fps=source_fps, report=report)
     rig = rig_from_armature(ob)
     try:
         src_map = _roles.detect(motion.skeleton, roles or None)

@@ -187,6 +187,11 @@ def write_motion(ob, motion: Motion, rig: Rig, *, action_name: str, frame_start:
         motion = reorder_joints(motion, rig.skeleton.names)
     if not motion.skeleton.same_structure(rig.skeleton):
         raise ValueError("the motion's skeleton does not match the armature")
+    if rig.writer is not None:  # a control rig: key its controls (operators.control_rig)
+        curves, values, groups = rig.writer(motion, joints=joints, locations=locations)
+        return write_pose_curves(ob, rig, curves, values, groups, motion.num_frames, action_name=action_name,
+                                 frame_start=frame_start, frame_times=frame_times, assign=assign, owned=owned,
+                                 handles=handles)
     pbs = ob.pose.bones
     keep = rotation_mode == "KEEP"
     if keep:

@@ -43,6 +43,8 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
     """
     rig = rig or rig_from_armature(ob)
     action, slot = _action_and_slot(ob, action, slot)
+    if rig.reader is not None:  # a control rig: its controls' keys give the deforming bones' motion
+        return rig.reader(action, slot, frame_range, fps)
     cb = channelbag_for(action, slot) if slot is not None else None
     if frame_range is None:
         lo, hi = action.frame_range

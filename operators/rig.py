@@ -33,10 +33,17 @@ class Rig:
     rest_q: np.ndarray
     up: str = "Z"
     unit: str = "m"
+    reader: object = None   # a control rig's (operators.control_rig): action -> Motion
+    writer: object = None   # ... and Motion -> curves of its controls
+    keyed: tuple = None     # the bones its actions key (default: the skeleton's)
 
     @property
     def bone_names(self):
         return self.skeleton.names
+
+    @property
+    def keyed_names(self) -> list:
+        return list(self.keyed) if self.keyed is not None else self.skeleton.names
 
 
 MAX_NAME_BYTES = 63  # Blender's limit on ID and bone names (UTF-8 bytes)
@@ -72,8 +79,13 @@ def rig_from_armature(ob, *, single_root=True, bones=None) -> Rig:
     ValueError when no root holds a body.  The importer's own multi-figure armatures
     pass False (every bone).  ``bones``: only these bone names (a set closed under
     parents, e.g. :func:`body_rig`'s), a bone that lost its children getting an End Site
-    at its tail.
+    at its tail.  A rig Rigify generated is read as its deforming bones, animated
+    through its FK controls (:func:`operators.control_rig.deform_rig`).
     """
+    from . import control_rig
+
+    if single_root and control_rig.is_control_rig(ob):
+        return control_rig.deform_rig(ob, bones=bones)
     data = ob.data.bones
     n = len(data)
     names = [b.name for b in data]
