@@ -7,9 +7,9 @@ the order of ``modules`` and in reverse, and errors propagate.  The batch comman
 
 import bpy
 
-from . import markers, ops_import, ops_pain, props
+from . import mannequin, markers, ops_import, ops_pain, props
 
-modules = (props, ops_import, ops_pain, markers)
+modules = (props, ops_import, ops_pain, markers, mannequin)
 _cli_handle = None
 
 

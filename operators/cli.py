@@ -229,6 +229,20 @@ def _check_inputs(args):
         raise CliError(f"--jobs: {args.jobs} is outside 1..{_cores()} (the cores here; 0: all of them)")
 
 
+def _check_renderer(args) -> None:
+    """CliError, before anything is read or baked, when ``--preview`` or
+    ``--contact-sheet`` is asked for and rendering would abort the process (no EGL
+    here: :func:`.preview.headless_render_problem` names the package to install)."""
+    flags = [f for f, name in (("--preview", "preview"), ("--contact-sheet", "contact_sheet")) if getattr(args, name)]
+    if not flags:
+        return
+    from . import preview
+
+    problem = preview.headless_render_problem()
+    if problem:
+        raise CliError(f"{' and '.join(flags)}: {problem}")
+
+
 def _inputs(args, walks) -> list:
     """``[(flag, path)]`` of every file the command reads."""
     out = [("--walk", w) for w in walks] + [("--reaction", args.reaction)]
@@ -594,6 +608,7 @@ def cli_main(argv) -> int:
         except SystemExit as exc:         # --help
             return int(exc.code or 0)
         _check_inputs(args)
+        _check_renderer(args)
         settings = with_event(load_settings(args.settings), args.event)
         if Path(args.walk).is_dir():
             return bake_directory(args, settings)

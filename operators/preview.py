@@ -1,14 +1,17 @@
 """Preview renders of a bake: a Workbench movie and a labelled contact sheet.
 
-Armatures do not render, so a stand-in body is built: one mesh with a box per bone,
-skinned 1:1 to its bone (Armature modifier), plus a floor and a camera that follows the
-root across the ground (Copy Location constraint, no keyframes).  Everything made here
-is removed again by ``cleanup`` so a saved file is not touched.
+Armatures do not render, so the rig gets its mannequin (:mod:`.mannequin`: capsules on
+the bones, head and hands in their own colours; one the user added is used as it is),
+plus a floor and a camera that follows the root across the ground (Copy Location
+constraint, no keyframes).  Everything made here is removed again by ``cleanup`` so a
+saved file is not touched.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -16,51 +19,82 @@ import bpy
 
 import numpy as np
 
+from . import mannequin
+
 PROXY_TAG = "painanim_preview"
 
+# Headless rendering on Linux: Blender (and the bpy module) draws Workbench and EEVEE
+# through EGL, loading libEGL.so.1 (the GLVND loader) at the first render, which loads a
+# vendor driver named by a JSON file in GLVND's vendor folders.  Either missing aborts
+# the process ("Couldn't open libEGL.so.1"; "Couldn't find current GLX or EGL context").
+EGL_LIBRARY = "libEGL.so.1"
+EGL_VENDOR_DIRS = ("/etc/glvnd/egl_vendor.d", "/usr/share/glvnd/egl_vendor.d")
+EGL_LOADER_PACKAGE = "install the EGL loader (Debian/Ubuntu: apt install libegl1; Fedora: dnf install libglvnd-egl)"
+EGL_DRIVER_PACKAGE = "install an EGL driver (Debian/Ubuntu: apt install libegl-mesa0; Fedora: dnf install mesa-libEGL)"
 
-def _bone_boxes(ob):
-    """Vertices, faces and per-vertex bone names of a box around every bone."""
-    verts, faces, groups = [], [], []
-    lengths = [b.length for b in ob.data.bones if b.length > 1e-6]
-    avg = float(np.median(lengths)) if lengths else 0.1
-    for b in ob.data.bones:
-        head = np.array(b.head_local)
-        tail = np.array(b.tail_local)
-        m = np.array(b.matrix_local)[:3, :3]
-        length = max(b.length, 1e-6)
-        if length < 0.2 * avg:
+
+def _egl_vendor_files() -> list:
+    """The vendor JSON files GLVND would read (its ``__EGL_VENDOR_LIBRARY_FILENAMES`` /
+    ``__EGL_VENDOR_LIBRARY_DIRS`` settings, else its default folders); None when none
+    of those folders exists (an EGL that is not GLVND: nothing to check)."""
+    names = os.environ.get("__EGL_VENDOR_LIBRARY_FILENAMES")
+    if names:
+        return [Path(n) for n in names.split(":") if n]
+    dirs = os.environ.get("__EGL_VENDOR_LIBRARY_DIRS")
+    folders = [Path(d) for d in (dirs.split(":") if dirs else EGL_VENDOR_DIRS) if d]
+    if not any(f.is_dir() for f in folders):
+        return None
+    return sorted(p for f in folders if f.is_dir() for p in f.glob("*.json"))
+
+
+def _loads(library: str) -> bool:
+    import ctypes
+
+    try:
+        ctypes.CDLL(library)
+    except OSError:
+        return False
+    return True
+
+
+def headless_render_problem(library: str = EGL_LIBRARY):
+    """Why a render would abort this process, as one line naming the package to install,
+    or None when it can render: in background mode on Linux, ``library`` (the EGL
+    loader) must load and GLVND must find an EGL driver whose library loads.  Nothing
+    is initialised (the libraries are only loaded, as the first render would)."""
+    if not sys.platform.startswith("linux") or not bpy.app.background:
+        return None
+    if not _loads(library):
+        return f"rendering without a display needs EGL, and {library} cannot be loaded: {EGL_LOADER_PACKAGE}"
+    files = _egl_vendor_files()
+    if files is None:
+        return None
+    for f in files:
+        try:
+            lib = json.loads(f.read_text())["ICD"]["library_path"]
+        except (OSError, ValueError, KeyError, TypeError):
             continue
-        r = 0.12 * avg + 0.07 * length
-        x, z = m[:, 0] * r, m[:, 2] * r
-        base = len(verts)
-        for end in (head, tail):
-            for sx, sz in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                verts.append(end + sx * x + sz * z)
-        faces += [(base + 0, base + 1, base + 2, base + 3), (base + 7, base + 6, base + 5, base + 4)]
-        for k in range(4):
-            a, c = base + k, base + (k + 1) % 4
-            faces.append((a, c, c + 4, a + 4))
-        groups += [b.name] * 8
-    return np.array(verts), faces, groups
+        if isinstance(lib, str) and _loads(lib):
+            return None
+    where = f"none of {', '.join(str(f) for f in files)} names a library that loads" if files else "no vendor file"
+    return f"rendering without a display needs an EGL driver, and GLVND finds none ({where}): {EGL_DRIVER_PACKAGE}"
+
+
+def _flat_material(name, colour):
+    mat = bpy.data.materials.new(name)
+    mat.diffuse_color = colour
+    mat[PROXY_TAG] = 1
+    return mat
 
 
 def build_proxy(context, ob):
-    """A skinned box figure, floor, camera and light for ``ob``; returns the new objects."""
-    verts, faces, groups = _bone_boxes(ob)
-    me = bpy.data.meshes.new(f"{ob.name} preview")
-    me.from_pydata([tuple(v) for v in verts], [], faces)
-    me.update()
-    body = bpy.data.objects.new(f"{ob.name} preview", me)
-    body.matrix_world = ob.matrix_world
-    body[PROXY_TAG] = 1
-    context.scene.collection.objects.link(body)
-    for name in dict.fromkeys(groups):
-        vg = body.vertex_groups.new(name=name)
-        vg.add([i for i, g in enumerate(groups) if g == name], 1.0, "REPLACE")
-    mod = body.modifiers.new("Armature", "ARMATURE")
-    mod.object = ob
-    body.color = (0.85, 0.35, 0.25, 1.0)
+    """The mannequin (:mod:`.mannequin`; the one already there is kept), a floor, a
+    camera and a light for ``ob``; returns the objects made here (for :func:`cleanup`)."""
+    made = []
+    if mannequin.find(ob) is None:
+        body = mannequin.build(context, ob, collection=context.scene.collection)
+        body[PROXY_TAG] = 1
+        made.append(body)
 
     floor_me = bpy.data.meshes.new("preview floor")
     s = 40.0
@@ -68,6 +102,7 @@ def build_proxy(context, ob):
     floor = bpy.data.objects.new("preview floor", floor_me)
     floor[PROXY_TAG] = 1
     floor.color = (0.75, 0.75, 0.72, 1.0)
+    floor_me.materials.append(_flat_material("preview floor", floor.color))
     context.scene.collection.objects.link(floor)
 
     cam_data = bpy.data.cameras.new("preview camera")
@@ -76,30 +111,34 @@ def build_proxy(context, ob):
     cam[PROXY_TAG] = 1
     context.scene.collection.objects.link(cam)
     root = ob.data.bones[0].name
-    # Side view: camera 4.6 m to the side at chest height, looking slightly down,
-    # following the root on the ground plane only.
-    cam.location = (4.6, 0.0, 1.25)
-    cam.rotation_euler = (np.radians(85), 0.0, np.radians(90))
+    # Side view: camera 3.9 m to the side at waist height, looking slightly down,
+    # following the root on the ground plane only (a figure lying down still fits).
+    cam.location = (3.9, 0.0, 1.0)
+    cam.rotation_euler = (np.radians(88), 0.0, np.radians(90))
     con = cam.constraints.new("COPY_LOCATION")
     con.target = ob
     con.subtarget = root
     con.use_z = False
     con.use_offset = True
     context.scene.camera = cam
-    return [body, floor, cam]
+    return made + [floor, cam]
 
 
 def cleanup(objs) -> None:
+    """Delete ``objs``, then their data and materials if nothing else uses them."""
+    removers = {bpy.types.Mesh: bpy.data.meshes, bpy.types.Camera: bpy.data.cameras,
+                bpy.types.Curve: bpy.data.curves}
     for o in objs:
         data = o.data
+        mats = [m for m in getattr(data, "materials", ()) if m is not None]
         bpy.data.objects.remove(o)
         if data is not None and data.users == 0:
-            if isinstance(data, bpy.types.Mesh):
-                bpy.data.meshes.remove(data)
-            elif isinstance(data, bpy.types.Camera):
-                bpy.data.cameras.remove(data)
-            elif isinstance(data, bpy.types.Curve):
-                bpy.data.curves.remove(data)
+            store = next((v for k, v in removers.items() if isinstance(data, k)), None)
+            if store is not None:
+                store.remove(data)
+        for m in mats:
+            if m.users == 0:
+                bpy.data.materials.remove(m)
 
 
 def _setup_render(scene, width=480, height=270):
@@ -108,7 +147,7 @@ def _setup_render(scene, width=480, height=270):
     r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
     shading = scene.display.shading
     shading.light = "STUDIO"
-    shading.color_type = "OBJECT"
+    shading.color_type = "MATERIAL"
     scene.display.render_aa = "8"
 
 
@@ -158,6 +197,7 @@ def contact_sheet(context, ob, path, frames, labels, *, columns=4, width=480, he
     text[PROXY_TAG] = 1
     scene.collection.objects.link(text)
     text.color = (0.05, 0.05, 0.05, 1.0)
+    text_data.materials.append(_flat_material("preview label", text.color))
     text_data.size = 0.22
     cam = scene.camera
     text.parent = cam
