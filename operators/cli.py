@@ -2,7 +2,8 @@
 
     painanim bake --walk W.bvh|DIR --reaction R.bvh [--onto rig.blend [--armature NAME]]
                   [--settings s.json] --out out.blend|DIR [--report r.json] [--preview out.mp4]
-                  [--contact-sheet sheet.png] [--fps N] [--jobs N] [--overwrite] [--event N|auto]
+                  [--contact-sheet sheet.png] [--mannequin] [--fps N] [--jobs N] [--overwrite]
+                  [--event N|auto]
 
 Without ``--onto`` a new armature is made from the reaction clip and the walk is
 retargeted onto it; with it, both clips are retargeted onto that file's armature (the
@@ -20,6 +21,10 @@ by any path, case-insensitively where the file system is), never two outputs the
 (folder jobs whose outputs differ only by case are refused), and an existing file is
 replaced only with ``--overwrite``.  Each output is written under a temporary name in
 its own folder and renamed into place only when all of that bake's outputs are done.
+``--preview`` and ``--contact-sheet`` render the rig's mannequin with Workbench, which
+without a display (Linux) goes through EGL: a missing EGL loader or driver is refused
+first, naming the package, instead of aborting the process after the bake.
+``--mannequin`` saves the mannequin in the .blend too.
 
 Exit codes: 0 success, 1 a bake failed, 2 bad arguments or input; either failure
 prints one line on stderr (``painanim: error: ...``), never a traceback (set
@@ -74,6 +79,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--preview", help="render a Workbench preview movie (.mp4) here")
     b.add_argument("--contact-sheet", dest="contact_sheet",
                    help="render a labelled PNG of frames across the stages here")
+    b.add_argument("--mannequin", action="store_true",
+                   help="add a mannequin (a simple body on the bones, as Add Mannequin) to the saved .blend")
     b.add_argument("--fps", type=int, default=30,
                    help=f"scene frame rate for a new scene, {FPS_RANGE[0]}..{FPS_RANGE[1]} (default 30)")
     b.add_argument("--jobs", type=int, default=0,
@@ -460,6 +467,10 @@ def bake_one(args, settings, *, report=None) -> dict:
         result = bake.bake_pain(ctx, ob, walk, reaction, s, report=report)
     except bake.BakeError as exc:
         raise CliError(f"bake failed: {_one_line(exc)}") from None
+    if args.mannequin:
+        from . import mannequin
+
+        mannequin.build(ctx, ob)
     rep = bake.report_json(result)
     rep["output"] = str(Path(args.out).absolute())
     _write_outputs(ctx, ob, args, result, rep)
@@ -525,6 +536,8 @@ def _worker_command(args, walk: Path, out: Path, report: Path = None) -> list:
         v = getattr(args, opt)
         if v:
             rest += [f"--{opt}", v]
+    if args.mannequin:
+        rest.append("--mannequin")
     if report:
         rest += ["--report", str(report)]
     if args.overwrite:

@@ -89,3 +89,17 @@ def test_a_missing_egl_loader_names_its_package(bl):
     problem = bl.sub("operators.preview").headless_render_problem("libEGL-not-installed.so.1")
     assert problem is not None and "\n" not in problem
     assert "libEGL-not-installed.so.1 cannot be loaded" in problem and "apt install libegl1" in problem
+
+
+def test_mannequin_option_saves_the_body_in_the_blend(bl, tmp_path):
+    bpy = bl.bpy
+    out = tmp_path / "o.blend"
+    code = bl.sub("operators.cli").cli_main(["bake", "--walk", str(WALK), "--reaction", str(REACTION),
+                                            "--out", str(out), "--mannequin"])
+    assert code == 0
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    arm = bpy.data.objects["PainAnim"]
+    body = bl.sub("operators.mannequin").find(arm)
+    assert body is not None and body.modifiers["Armature"].object == arm
+    assert len(body.vertex_groups) >= 19 and len(body.data.materials) == 3

@@ -3,8 +3,10 @@
 Runs the batch command (the same function as ``blender -c painanim bake``) on
 ``sample_bvh/``: the boxing hit/fall/get-up clip builds the armature, the CMU walk is
 retargeted onto it, the timeline is baked to NLA tracks, and it writes
-``out/demo.blend``, ``out/demo.mp4`` (Workbench, 480x270), ``out/contact_sheet.png``
-(frames across the stages, labelled) and ``out/report.json``.
+``out/demo.blend`` (with a mannequin on the armature, so the file shows a person),
+``out/demo.mp4`` (Workbench, 480x270), ``out/contact_sheet.png`` (frames across the
+stages, labelled) and ``out/report.json``.  The renders need EGL on Linux (the batch
+command says which package is missing before it bakes).
 """
 
 import argparse
@@ -31,7 +33,7 @@ def main() -> int:
     argv = ["bake", "--walk", str(SAMPLES / "walk_cmu_131_01.bvh"),
             "--reaction", str(SAMPLES / "reaction_boxing_hit_fall_getup.bvh"),
             "--out", str(out / "demo.blend"), "--report", str(out / "report.json"),
-            "--contact-sheet", str(out / "contact_sheet.png"),
+            "--contact-sheet", str(out / "contact_sheet.png"), "--mannequin",
             "--overwrite"]           # a second `make demo` replaces the first one's files
     if not args.no_movie:
         argv += ["--preview", str(out / "demo.mp4")]

@@ -116,3 +116,38 @@ def test_a_directory_of_walks_on_worker_processes(bpy, tmp_path):
         assert any("PainAnim: hurt_loop" in a["tracks"] for a in arms), arms
     reports = json.loads((tmp_path / "all.json").read_text())
     assert set(reports) == {"a_walk.bvh", "b_walk.bvh"} and all("stages" in r for r in reports.values())
+
+
+def _egl_loads():
+    import ctypes
+
+    try:
+        ctypes.CDLL("libEGL.so.1")
+    except OSError:
+        return False
+    return True
+
+
+def test_contact_sheet_renders_or_names_the_missing_egl(bpy, tmp_path):
+    """With EGL the sheet is rendered (the mannequin's skin and body tones in it); without
+    (the sid root as setup.sh builds it has no libegl1) one line names the package and
+    nothing is written, where Blender used to abort (rc 134) after saving the .blend."""
+    out, sheet = tmp_path / "o.blend", tmp_path / "sheet.png"
+    proc = run_cli(bpy, "bake", "--walk", WALK, "--reaction", REACTION, "--out", out, "--contact-sheet", sheet)
+    assert "Traceback" not in proc.stdout + proc.stderr
+    if not _egl_loads():
+        assert proc.returncode == 2, proc.stderr[-3000:]
+        err = _lines(proc.stderr)
+        assert len(err) == 1 and "libEGL.so.1 cannot be loaded" in err[0] and "libegl1" in err[0], err
+        assert not out.exists() and not sheet.exists()
+        assert "Baked" not in proc.stdout
+        return
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    import numpy as np
+
+    img = bpy.data.images.load(str(sheet))
+    px = np.empty(img.size[0] * img.size[1] * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    rgb = px.reshape(-1, 4)[:, :3]
+    skin, cloth = np.mean(rgb[:, 0] > rgb[:, 2] + 0.12), np.mean(rgb[:, 2] > rgb[:, 0] + 0.04)
+    assert skin > 0.001 and cloth > 0.01, (skin, cloth)
