@@ -523,6 +523,27 @@ class UITest:
         s.grab("03_after_bake.png")
         s.crop("03_after_bake.png", "panel_after_bake.png", rect)
         self.import_opens_the_file_browser()
+        self.metarig_bake()
+
+    def metarig_bake(self):
+        """An artist's own rig: Rigify's human meta-rig with the samples imported onto it
+        (Target: Active Armature; the importer's own file browser was clicked above), then
+        Bake clicked in the panel: PainAnim tracks on the meta-rig, nothing raised."""
+        s = self.s
+        rig = s.request("metarig", timeout=240)
+        self.step("Meta-rig added and the samples imported onto it", **rig)
+        time.sleep(0.5)
+        found, rect = self.find_buttons("06_metarig_before_bake.png", [self.BAKE])
+        before = s.request("state")
+        s.click(*found[self.BAKE]["click"])
+        st = self.wait_for("Bake (meta-rig)", self.BAKE, lambda st: bool(self.pain_tracks(st).get(rig["object"])),
+                           before, self.args.bake_timeout)
+        self.step("Bake on the meta-rig had its effect", tracks=self.pain_tracks(st)[rig["object"]])
+        time.sleep(0.5)
+        geo, rect = self.geometry()
+        self.neutral_mouse(geo)
+        s.grab("07_metarig_after_bake.png")
+        s.crop("07_metarig_after_bake.png", "panel_metarig_after_bake.png", rect)
 
     def import_opens_the_file_browser(self):
         """Import BVH (no file chosen yet) opens Blender's file browser; Escape closes it

@@ -204,6 +204,37 @@ def state():
     }
 
 
+def _metarig():
+    """Add Rigify's human meta-rig (the artist's Add > Armature > Human) and import the
+    shipped walk and reaction onto it with PainAnim's importer (Target: Active Armature),
+    each picked as the rig's Walk / Reaction; the driver then clicks Bake."""
+    import addon_utils
+
+    addon_utils.enable("rigify", default_set=True)
+    win = _main_window()
+    area = _view3d_area(win)
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    samples = os.environ["PAINANIM_SAMPLES"]
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        bpy.ops.object.select_all(action="DESELECT")
+        bpy.ops.object.armature_human_metarig_add()
+        ob = bpy.context.object
+        ob.location.x += 2.0   # beside the samples' rig
+        picked = {}
+        for role, name in (("walk", "walk_cmu_131_01.bvh"), ("reaction", "reaction_boxing_hit_fall_getup.bvh")):
+            action = f"metarig_{role}"
+            res = bpy.ops.painanim.import_bvh(filepath=os.path.join(samples, name), target="ACTIVE",
+                                              action_name=action)
+            if res != {"FINISHED"}:
+                raise RuntimeError(f"import of {name} onto the meta-rig returned {res}")
+            picked[role] = bpy.data.actions[action]
+        ob.painanim.walk_action = picked["walk"]
+        ob.painanim.reaction_action = picked["reaction"]
+    return {"object": ob.name, "bones": len(ob.data.bones), "actions": sorted(a.name for a in picked.values())}
+
+
 def _handle(cmd):
     op = cmd.get("op")
     wm = bpy.context.window_manager
@@ -223,6 +254,8 @@ def _handle(cmd):
         return {}
     if op == "log":
         return {"log": _log[-200:]}
+    if op == "metarig":
+        return _metarig()
     if op == "quit":
         bpy.app.timers.register(_quit, first_interval=0.2)
         return {}
