@@ -163,3 +163,63 @@ def test_feet_pass_turns_only_the_legs_there_and_keeps_bones(walk_off_runs):
         assert np.linalg.norm(pos[:, a] - pos[:, thigh], axis=-1).max() < full
     # after the full return the result is still the aligned walk
     assert planted.report.final_walk_error < 1e-9 * planted.motion.figure_height()
+
+
+def _split_shins(m):
+    """``m`` with a segment joint halfway down each shin (Rigify's ``DEF-shin.L.001`` kind:
+    no role, identity rotation): the same pose, one more joint per leg."""
+    from painanim import quat
+    from painanim.motion import Skeleton
+
+    sk = m.skeleton
+    ankles = {sk.index("LeftAnkle"), sk.index("RightAnkle")}
+    order, new_of = [], {}
+    for j in range(len(sk)):
+        if j in ankles:
+            order.append(("seg", j))
+        new_of[j] = len(order)
+        order.append(("joint", j))
+    names, parents, offsets, ends, cols = [], [], [], [], []
+    for kind, j in order:
+        if kind == "seg":
+            names.append(sk.names[j] + "Segment")
+            parents.append(new_of[int(sk.parents[j])])
+            offsets.append(sk.offsets[j] / 2)
+            ends.append(np.full(3, np.nan))
+            cols.append(None)
+        else:
+            names.append(sk.names[j])
+            parents.append(new_of[j] - 1 if j in ankles else (new_of[int(sk.parents[j])] if sk.parents[j] >= 0 else -1))
+            offsets.append(sk.offsets[j] / 2 if j in ankles else sk.offsets[j])
+            ends.append(sk.end_sites[j])
+            cols.append(j)
+    skel = Skeleton(names, parents, np.array(offsets), np.array(ends))
+    F = m.num_frames
+    tr = np.stack([np.broadcast_to(offsets[i], (F, 3)) if c is None or (c in ankles) else m.translations[:, c]
+                   for i, c in enumerate(cols)], axis=1)
+    rot = np.stack([quat.identity((F,)) if c is None else m.rotations[:, c] for c in cols], axis=1)
+    return m.replace(skeleton=skel, translations=tr, rotations=rot)
+
+
+def test_planted_feet_bend_the_knee_not_a_shin_segment():
+    """Thigh and shin come from the bone roles: with a segment joint between knee and
+    ankle (Rigify's B-bone segments), the pass turns hip and knee and leaves the segment."""
+    from painanim import pipeline
+    from painanim.pipeline import feet
+    from painanim.settings import PainSettings
+
+    boxing = space.to_blender(read_clip(BOXING))
+    walk = space.to_blender(read_clip(WALKS["bandai_exhausted"]))
+    split = _split_shins(boxing)
+    common = [split.skeleton.index(n) for n in boxing.skeleton.names]
+    np.testing.assert_allclose(split.world_positions()[:, common], boxing.world_positions(), atol=1e-9)
+    r = pipeline.make_it_hurt(walk, split, PainSettings(hand="left"))
+    sk = r.motion.skeleton
+    c = contacts.foot_contacts(r.extras["walk"])
+    assert [[sk.names[j] for j in leg] for leg in feet._legs(r.base_motion, c)] == \
+        [["LeftHip", "LeftKnee", "LeftAnkle"], ["RightHip", "RightKnee", "RightAnkle"]]
+    blended = pipeline.make_it_hurt(walk, split, PainSettings(hand="left", feet="blended"))
+    changed = np.abs(blended.base_motion.rotations - r.base_motion.rotations).max(axis=(0, 2)) > 1e-9
+    assert {sk.names[j] for j in np.nonzero(changed)[0]} <= {"LeftHip", "LeftKnee", "LeftAnkle", "RightHip",
+                                                             "RightKnee", "RightAnkle"}
+    assert changed[sk.index("LeftKnee")] or changed[sk.index("RightKnee")]

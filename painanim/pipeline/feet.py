@@ -179,12 +179,21 @@ def _window(stages, num_frames: int, until, ease: int) -> np.ndarray:
 
 
 def _legs(motion: Motion, c: contacts.FootContacts) -> list:
-    """Per side ``(thigh, shin, ankle)`` joints: the ankle's ancestors up two bones."""
+    """Per side ``(thigh, shin, ankle)`` joints: the thigh and shin by their bone roles
+    (a rig with segment bones between them, such as Rigify's ``DEF-thigh.L.001``, bends
+    at the knee, not mid-shin), else the ankle's ancestors up two bones."""
     sk = motion.skeleton
+    rolemap = anatomy.detect_roles(sk)
     out = []
-    for a in c.ankles:
-        shin = int(sk.parents[a])
-        out.append((int(sk.parents[shin]), shin, int(a)))
+    for side, a in zip("lr", c.ankles):
+        thigh = anatomy.role_index(sk, f"thigh_{side}", rolemap)
+        shin = anatomy.role_index(sk, f"shin_{side}", rolemap)
+        chain = sk.chain(int(a))
+        if thigh is None or shin is None or not (thigh in chain and shin in chain
+                                                 and chain.index(thigh) < chain.index(shin) < chain.index(int(a))):
+            shin = int(sk.parents[a])
+            thigh = int(sk.parents[shin])
+        out.append((int(thigh), int(shin), int(a)))
     return out
 
 
