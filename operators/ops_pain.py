@@ -186,7 +186,7 @@ class _TwoClips:
 
 
 class PAINANIM_OT_blend_clips(_TwoClips, bpy.types.Operator):
-    """Blend two actions into a new one: A, then a blend into B aligned on A, then B (paper §6)"""
+    """Blend two actions into a new one: A, then a blend into B aligned on A, then B"""
 
     bl_idname = "painanim.blend_clips"
     bl_label = "Blend Clips"
@@ -225,7 +225,7 @@ class PAINANIM_OT_blend_clips(_TwoClips, bpy.types.Operator):
 
 
 class PAINANIM_OT_partial_blend(_TwoClips, bpy.types.Operator):
-    """Lay body regions of clip B over clip A (paper §6.3), e.g. a waving arm over a walk"""
+    """Lay body regions of clip B over clip A, e.g. a waving arm over a walk"""
 
     bl_idname = "painanim.partial_blend"
     bl_label = "Partial Blend"
@@ -265,7 +265,7 @@ class PAINANIM_OT_partial_blend(_TwoClips, bpy.types.Operator):
 
 
 class PAINANIM_OT_build_hurt_loop(bpy.types.Operator):
-    """Make a non-repeating loop of a clip's stationary stretch with a motion graph (paper §8)"""
+    """Make a new action that loops a clip's still stretch (standing, sitting or lying) without visible repeats"""
 
     bl_idname = "painanim.build_hurt_loop"
     bl_label = "Build Hurt Loop"

@@ -47,6 +47,46 @@ def _animates_this_armature(self, action):
     return ob is not None and ob.type == "ARMATURE" and animates_bones(action, ob.data.bones.keys())
 
 
+def reset_clip_frames(props, which: str) -> None:
+    """Put the frame ranges of clip ``which`` ("walk" or "reaction") back to automatic and
+    their fields to that clip's whole range (first to last key), so no field keeps the
+    frames of another clip's bake; the reaction's event choice goes back to automatic too."""
+    action = getattr(props, f"{which}_action")
+    first, last = (int(round(x)) for x in action.frame_range) if action is not None else (1, 250)
+    for f in dataclasses.fields(PainSettings):
+        m = f.metadata
+        if m["kind"] == "frames" and m["clip"] == which:
+            setattr(props, switch_name(f), False)
+            setattr(props, m["props"][0], first)
+            setattr(props, m["props"][1], max(last, first + 1))
+    if which == "reaction":
+        props.use_reaction_event = False
+
+
+def _walk_changed(self, context):
+    reset_clip_frames(self, "walk")
+
+
+def _reaction_changed(self, context):
+    reset_clip_frames(self, "reaction")
+
+
+def used_values(rep) -> dict:
+    """The values the bake of report ``rep`` chose by itself for automatic settings, by
+    field name (the Jump and Pose Limits, the loop time, the impact point, the event
+    number): only those the bake's settings left automatic.  {} for None."""
+    if rep is None:
+        return {}
+    used = {"loop_threshold": rep.loop.d_threshold, "loop_delta": rep.loop.delta,
+            "impact_point": tuple(rep.impact_point)}
+    if "hurt_loop" in rep.stage_seconds:
+        used["stationary_seconds"] = rep.stage_seconds["hurt_loop"]
+    for n, ev in enumerate(rep.events):
+        if rep.event is not None and (ev.peak, ev.kind) == (rep.event.peak, rep.event.kind):
+            used["reaction_event"] = n
+    return {k: v for k, v in used.items() if rep.settings.get(k, 0) is None}
+
+
 class PAINANIM_PG_stage(bpy.types.PropertyGroup):
     """One stage of the last bake: its name and frame range."""
 
@@ -60,10 +100,10 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
 
     # -- clips --------------------------------------------------------------------------
     walk_action: PointerProperty(
-        name="Walk", type=bpy.types.Action, poll=_animates_this_armature,
+        name="Walk", type=bpy.types.Action, poll=_animates_this_armature, update=_walk_changed,
         description="Action with the walk the character is in before and after the hit")
     reaction_action: PointerProperty(
-        name="Reaction", type=bpy.types.Action, poll=_animates_this_armature,
+        name="Reaction", type=bpy.types.Action, poll=_animates_this_armature, update=_reaction_changed,
         description="Action with the impact and recovery (e.g. the boxing hit, fall and get-up)")
     frame_start: IntProperty(
         name="Start Frame", default=1, min=-SCENE_FRAME_LIMIT, max=SCENE_FRAME_LIMIT,

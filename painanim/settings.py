@@ -140,7 +140,7 @@ class PainSettings:
              "to the end of the clip",
         description="First and last frame of the reaction clip to use")
     reaction_event: int | None = setting(
-        None, "integer", label="Reaction Event", section="clips", min=0, max=MAX_EVENT, custom=0,
+        None, "integer", label="Event", section="clips", min=0, max=MAX_EVENT, custom=0,
         switch=("use_reaction_event", "Pick Event"),
         auto="the first hit or push whose recovery is in the clip",
         description="Which of the reaction clip's hits, pushes and falls the character reacts to, counted from 0 in "
@@ -167,27 +167,28 @@ class PainSettings:
 
     # -- pain and its decay (docs/design.md §6) -----------------------------------------
     pain_strength: float = _factor(
-        1.0, "Pain", "How much it hurts right after the hit (the thresholds below are on the same scale)",
+        1.0, "Pain", "How much it hurts right after the hit, a number without unit (1 by default; Legs Walk At "
+        "and Let Go At are on the same scale): more pain keeps the character hurt longer",
         lo=0.01, hi=100.0, soft_max=5.0)
     pain_decay: float = _seconds(
-        8.0, "Decay", "How fast the pain fades: the time it takes to fall to about a third (1/e)", "timing",
+        8.0, "Decay", "How fast the pain fades: the time it takes to fall to about a third", "timing",
         lo=0.05, soft_max=30.0)
     theta_lower: float = _factor(
-        0.4, "Lower Body Threshold", "When the pain falls below this, the legs start walking while the upper "
-        "body still hurts", lo=0.001, hi=100.0, soft_max=1.0)
+        0.4, "Legs Walk At", "Pain level (same scale as Pain) below which the legs start walking again while "
+        "the upper body still hurts", lo=0.001, hi=100.0, soft_max=1.0)
     theta_upper: float = _factor(
-        0.2, "Upper Body Threshold", "When the pain falls below this (lower than the lower body threshold), "
-        "the upper body walks again and the hand lets go", lo=0.001, hi=100.0, soft_max=1.0)
+        0.2, "Let Go At", "Pain level (same scale as Pain, below Legs Walk At) below which the hand lets go "
+        "and the upper body walks again", lo=0.001, hi=100.0, soft_max=1.0)
     stationary_seconds: float | None = _seconds(
         None, "Loop Time", "How long the character stays in the hurt loop", "timing", lo=0.01, soft_max=60.0,
         custom=4.0, switch=("use_stationary_time", "Fixed Loop Time"),
-        auto="until the pain, counted from the hit, falls to the lower body threshold, at least Shortest Loop")
+        auto="until the pain, counted from the hit, falls to Legs Walk At, and at least Min Loop")
     min_loop_seconds: float = _seconds(
-        1.0, "Shortest Loop", "Shortest hurt loop when its length comes from the pain: a reaction that takes "
+        1.0, "Min Loop", "Shortest hurt loop when its length comes from the pain: a reaction that takes "
         "longer than the pain to come to rest still rests this long", "timing", soft_max=10.0)
     min_lower_return_seconds: float = _seconds(
-        1.0, "Shortest Limp", "Shortest time the legs walk while the upper body still hurts (otherwise until "
-        "the pain falls to the upper body threshold)", "timing", soft_max=10.0)
+        1.0, "Min Limp", "Shortest time the legs walk while the upper body still hurts (otherwise until "
+        "the pain falls to Let Go At)", "timing", soft_max=10.0)
 
     # -- blending (docs/design.md §2, §3) --------------------------------------------------
     blend_curve: str = setting(
@@ -234,22 +235,23 @@ class PainSettings:
 
     # -- the hurt loop (docs/design.md §5) ---------------------------------------------------
     loop_delta: float | None = setting(
-        None, "number", label="Posture Limit", section="loop", unit="length", min=0.0, max=MAX_POSTURE_DISTANCE,
-        soft_max=10.0, custom=1.0, switch=("use_loop_delta", "Custom Posture Limit"),
+        None, "number", label="Pose Limit", section="loop", unit="length", min=0.0, max=MAX_POSTURE_DISTANCE,
+        soft_max=10.0, custom=1.0, switch=("use_loop_delta", "Custom Pose Limit"),
         auto="from the stretch's own postures",
-        description="The hurt loop keeps only postures within this distance of its first posture (summed over "
-                    "the joints)" + _LENGTH)
+        description="The hurt loop keeps only poses this close to its first pose: how far the joints may be from "
+                    "where they are in that pose, added up over all joints" + _LENGTH)
     loop_threshold: float | None = setting(
-        None, "number", label="Jump Threshold", section="loop", unit="length", min=0.0, max=MAX_POSTURE_DISTANCE,
-        soft_max=10.0, custom=0.5, switch=("use_loop_threshold", "Custom Jump Threshold"),
+        None, "number", label="Jump Limit", section="loop", unit="length", min=0.0, max=MAX_POSTURE_DISTANCE,
+        soft_max=10.0, custom=0.5, switch=("use_loop_threshold", "Custom Jump Limit"),
         auto="from the stretch's own postures",
-        description="The hurt loop may jump between postures closer than this (summed over the joints)" + _LENGTH)
+        description="The hurt loop may jump between two poses only when they are this close: the joints' "
+                    "distances added up over all joints" + _LENGTH)
     loop_blend_frames: int = setting(
-        6, "integer", label="Transition Frames", section="loop", unit="frames", min=1, max=300, soft_max=30,
-        description="Fewest frames blended at each jump of the hurt loop (at least Transition Blend's worth)")
+        6, "integer", label="Jump Frames", section="loop", unit="frames", min=1, max=300, soft_max=30,
+        description="Fewest frames blended at each jump of the hurt loop (at least Jump Blend's worth of frames)")
     loop_blend_seconds: float = _seconds(
-        0.2, "Transition Blend", "Shortest blend at each jump of the hurt loop, whatever the frame rate (6 "
-        "frames are 0.2 s at 30 fps but pop at 100 fps); 0: exactly Transition Frames", "loop", hi=5.0,
+        0.2, "Jump Blend", "Shortest blend at each jump of the hurt loop, whatever the frame rate (6 "
+        "frames are 0.2 s at 30 fps but pop at 100 fps); 0: exactly Jump Frames", "loop", hi=5.0,
         soft_max=1.0)
     seed: int = setting(
         0, "integer", label="Seed", section="loop", min=0, max=MAX_SEED,

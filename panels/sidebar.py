@@ -10,7 +10,7 @@ clips, buttons and results around them are drawn here.
 import bpy
 
 from ..operators.nla import TRACK_PREFIX
-from ..operators.props import switch_name
+from ..operators.props import switch_name, used_values
 from ..painanim.settings import PainSettings, is_optional, section_fields
 
 
@@ -63,43 +63,99 @@ class _SubPanel(_PainPanel):
         self.draw_settings(layout, ob, p)
 
 
-def _optional(layout, p, flag, *names, heading):
-    """A row whose values count only while its check box ``flag`` is on."""
-    row = layout.row(heading=heading, align=True)
+LABEL_FIT = 12
+"""Most characters of a label that fit the left column of the sidebar at its default width
+(longer ones are cut: "Reaction Fra...")."""
+
+
+def auto_text(f, used: dict, unit: str = "m") -> str:
+    """What a field left automatic shows: "Auto", with the value the last bake used when
+    ``used`` (:func:`..operators.props.used_values`) has it, e.g. "Auto (12.56 m)"."""
+    value = used.get(f.name)
+    if value is None:
+        return "Auto"
+    m = f.metadata
+    length = " m" if unit == "m" else ""
+    if m["kind"] == "vector":
+        shown = ", ".join(f"{x * 100:.0f}" for x in value) + " cm" if unit == "m" else ", ".join(
+            f"{x:.3g}" for x in value)
+    elif m.get("unit") == "length":
+        shown = f"{value:.2f}{length}"
+    elif m.get("unit") == "seconds":
+        shown = f"{value:.1f} s"
+    else:
+        shown = f"{value:g}"
+    return f"Auto ({shown})"
+
+
+def _optional(layout, p, f, used, heading=None):
+    """A field that is automatic unless its check box is on: the check box, then the
+    value while it is on, else what the bake uses ("Auto (12.56 m)")."""
+    m, flag = f.metadata, switch_name(f)
+    row = layout.row(heading=heading or m["label"], align=True)
     row.prop(p, flag, text="")
     sub = row.row(align=True)
-    sub.active = getattr(p, flag)
-    for name in names:
-        sub.prop(p, name, text="")
+    if m["kind"] == "frames":   # the fields show the frames the last bake chose
+        sub.active = getattr(p, flag)
+        for name in m["props"]:
+            sub.prop(p, name, text="")
+    elif getattr(p, flag):
+        sub.prop(p, f.name, text="")
+    else:
+        sub.active = False
+        sub.label(text=auto_text(f, used, used.get("_unit", "m")))
 
 
-def _draw_field(layout, ob, p, f) -> None:
-    """One PainSettings field, drawn as its metadata says (see ``painanim.settings``)."""
+def _draw_field(layout, ob, p, f, used=None, heading=None) -> None:
+    """One PainSettings field, drawn as its metadata says (see ``painanim.settings``);
+    ``used`` the values the last bake chose for automatic fields, ``heading`` a label
+    instead of the field's own."""
     m = f.metadata
+    used = used if used is not None else {}
     if "decided_by" in m:
         layout.label(text=f"{m['label']}: {m['decided_by']}")
-    elif m["kind"] == "frames":
-        _optional(layout, p, switch_name(f), *m["props"], heading=m["label"])
     elif m["kind"] == "vector" and is_optional(f):
         layout.prop(p, switch_name(f))
-        col = layout.column()
-        col.active = getattr(p, switch_name(f))
-        col.prop(p, f.name)
+        if getattr(p, switch_name(f)):
+            layout.prop(p, f.name)
+        else:
+            row = layout.row()
+            row.active = False
+            row.label(text=auto_text(f, used, used.get("_unit", "m")))
     elif is_optional(f):
-        _optional(layout, p, switch_name(f), f.name, heading=m["label"])
+        _optional(layout, p, f, used, heading)
     elif m.get("search") == "bones":
-        layout.prop_search(p, f.name, ob.data, "bones")
+        layout.prop_search(p, f.name, ob.data, "bones", **({"text": heading} if heading else {}))
     else:
-        layout.prop(p, f.name)
+        layout.prop(p, f.name, **({"text": heading} if heading else {}))
+
+
+def _used(p) -> dict:
+    """What the last bake chose for automatic fields (with the motion's unit as "_unit")."""
+    rep = p.last_bake()
+    return dict(used_values(rep), _unit=rep.unit) if rep is not None else {}
 
 
 def draw_section(layout, ob, p, section: str, settings_cls=PainSettings, after=None) -> None:
     """Draw every field of ``settings_cls`` in ``section`` onto ``layout``; ``after`` maps a
     field name to a callable ``(layout)`` drawn right after that field (e.g. a button)."""
+    used = _used(p) if hasattr(p, "last_bake") else {}
     for f in section_fields(section, settings_cls):
-        _draw_field(layout, ob, p, f)
+        _draw_field(layout, ob, p, f, used)
         if after and f.name in after:
             after[f.name](layout)
+
+
+def _draw_clip(layout, ob, p, which: str, fields: list, used: dict) -> None:
+    """A clip: its name on a row of its own (the field gets the sidebar's whole width, so
+    "Walk (CMU 131)" is not cut), then its fields with short headings."""
+    col = layout.column(align=True)
+    col.use_property_split = False
+    col.label(text=f"{which.capitalize()} Clip")
+    col.prop(p, f"{which}_action", text="")
+    for f in fields:
+        short = "Frames" if f.metadata["kind"] == "frames" else None
+        _draw_field(layout, ob, p, f, used, heading=short)
 
 
 class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
@@ -109,9 +165,14 @@ class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
     section = "clips"
 
     def draw_settings(self, layout, ob, p):
-        layout.prop(p, "walk_action")
-        layout.prop(p, "reaction_action")
-        draw_section(layout, ob, p, "clips")
+        used = _used(p)
+        fields = section_fields("clips")
+        for which in ("walk", "reaction"):
+            _draw_clip(layout, ob, p, which, [f for f in fields if f.name.startswith(which)], used)
+        shown = {f.name for f in fields if f.name.startswith(("walk", "reaction"))}
+        for f in fields:
+            if f.name not in shown:
+                _draw_field(layout, ob, p, f, used)
         layout.prop(p, "frame_start")
 
 
@@ -166,7 +227,9 @@ class PAINANIM_PT_loop(_SubPanel, bpy.types.Panel):
 
 
 class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
-    bl_label = "Bake"
+    """Where the bake goes and what the last one gave (the Bake button is at the top)."""
+
+    bl_label = "Output"
     bl_idname = "PAINANIM_PT_bake"
     bl_options = set()
     section = "output"
@@ -175,7 +238,6 @@ class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
         layout.prop(p, "output_mode")
         layout.prop(p, "fit_scene_range")
         draw_section(layout, ob, p, "output")
-        layout.operator("painanim.bake_pain", text="Bake Pain", icon="RENDER_ANIMATION")
         if len(p.stages):
             box = layout.box()
             box.label(text="Stages (click to go there)", icon="SEQUENCE")

@@ -21,26 +21,39 @@ class RecordingLayout:
     text)`` and ``("operator", properties, idname)``; every child layout shares the
     parent's log."""
 
-    def __init__(self, bpy, log=None):
+    def __init__(self, bpy, log=None, shown=None):
         self._bpy = bpy
         self.log = [] if log is None else log
+        self.shown = [] if shown is None else shown   # (kind, text, use_property_split) of each text drawn
+        self.use_property_split = False
 
-    def _child(self, *a, **k):
-        return RecordingLayout(self._bpy, self.log)
+    def _child(self, *a, heading="", **k):
+        child = RecordingLayout(self._bpy, self.log, self.shown)
+        child.use_property_split = self.use_property_split
+        if heading:
+            self.shown.append(("heading", heading, self.use_property_split))
+        return child
 
     row = column = box = split = column_flow = grid_flow = _child
 
     def label(self, text="", **kw):
         self.log.append(("label", None, text))
 
+    def _show_prop(self, data, name, kw):
+        prop = data.bl_rna.properties[name]
+        kind = "check" if prop.type == "BOOLEAN" and not getattr(prop, "is_array", False) else "prop"
+        self.shown.append((kind, kw.get("text", prop.name), self.use_property_split))
+
     def prop(self, data, name, **kw):
         assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
         self.log.append(("prop", data, name))
+        self._show_prop(data, name, kw)
 
     def prop_search(self, data, name, search_data, search_prop, **kw):
         assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
         assert hasattr(search_data, search_prop)
         self.log.append(("prop_search", data, name))
+        self._show_prop(data, name, kw)
 
     def operator(self, idname, **kw):
         mod, op = idname.split(".")

@@ -22,6 +22,13 @@ def _armature(bpy):
     return ob
 
 
+def _switch_all(p, on: bool):
+    """Every "automatic unless ticked" switch of ``p`` on or off."""
+    for name, prop in p.bl_rna.properties.items():
+        if name.startswith("use_") and prop.type == "BOOLEAN":
+            setattr(p, name, on)
+
+
 def _draw(bpy, cls):
     """What panel class ``cls`` draws for the active object."""
     layout = RecordingLayout(bpy)
@@ -74,9 +81,11 @@ def test_every_setting_is_drawn_in_its_section_with_the_cores_default_and_limits
     core = bl.sub("painanim.settings")
     sidebar = bl.sub("panels.sidebar")
     rna = bl.sub("operators.props").PAINANIM_PG_settings.bl_rna
-    _armature(bpy)
+    p = _armature(bpy).painanim
     panels = {cls.section: cls for cls in sidebar.classes if hasattr(cls, "section")}
     assert set(panels) == {key for key, _ in core.SECTIONS}, "a settings section with no panel"
+    automatic = {key: _draw(bpy, cls) for key, cls in panels.items()}
+    _switch_all(p, True)   # a ticked switch shows its field
     drawn = {key: _draw(bpy, cls) for key, cls in panels.items()}
     for f in dataclasses.fields(core.PainSettings):
         m = f.metadata
@@ -92,6 +101,10 @@ def test_every_setting_is_drawn_in_its_section_with_the_cores_default_and_limits
         if "auto" in m:
             switch = rna.properties[m["switch"][0]]
             assert switch.type == "BOOLEAN" and switch.default is False and m["auto"] in switch.description
+            if m["kind"] != "frames":   # unticked: "Auto" instead of a value that is not the one used
+                assert f.name not in automatic[m["section"]].props(), f.name
+                assert switch.identifier in automatic[m["section"]].props(), f.name
+                assert "Auto" in automatic[m["section"]].labels()
         if m["kind"] == "frames":
             for name, frame in zip(m["props"], m["custom"]):
                 assert rna.properties[name].default == frame
@@ -186,11 +199,13 @@ def test_a_new_field_shows_up_in_the_panel_with_no_other_edit(bl):
             if "decided_by" not in f.metadata:
                 assert set(_names(f)) <= set(rna.properties.keys()), f.name
         _check_property(rna, next(f for f in dataclasses.fields(More) if f.name == "wobble_seconds"))
+        p.use_sway = True   # ticked: its field is drawn (unticked it says "Auto")
         for section, names in (("timing", {"wobble_seconds"}), ("hand", {"wobble_side"}),
                                ("loop", {"sway", "use_sway"})):
             layout = RecordingLayout(bpy)
             sidebar.draw_section(layout, ob, p, section, More)
             assert names <= set(layout.props()), section
+        p.use_sway = False
         s = props.to_pain_settings(p, 30.0, settings_cls=More)
         assert type(s) is More and _close(s.wobble_seconds, 0.7) and s.wobble_side == "left" and s.sway is None
         p.wobble_seconds, p.wobble_side, p.use_sway, p.sway = 1.25, "right", True, 0.5
@@ -203,3 +218,98 @@ def test_a_new_field_shows_up_in_the_panel_with_no_other_edit(bl):
     finally:
         del bpy.types.Scene.painanim_probe
         bpy.utils.unregister_class(group)
+
+
+def _draw_all(bpy, sidebar):
+    """Every panel that polls for the active object, drawn into one recording layout."""
+    layout = RecordingLayout(bpy)
+    for cls in sidebar.classes:
+        if hasattr(cls, "poll") and not cls.poll(bpy.context):
+            continue
+        panel = SimpleNamespace(layout=RecordingLayout(bpy, layout.log, layout.shown))
+        if hasattr(cls, "draw_settings"):
+            panel.draw_settings = MethodType(cls.draw_settings, panel)
+        cls.draw(panel, bpy.context)
+    return layout
+
+
+CHECK_FIT = 20   # characters of a check box's text that fit the right-hand column
+
+
+def test_labels_fit_the_default_sidebar_and_there_is_one_bake_button(bl):
+    """In a split layout the label column holds about 12 characters at the default
+    sidebar width ("Reaction Fra..." was cut); every label and heading drawn there fits,
+    with the automatic fields on and off, before and after a bake."""
+    bpy = bl.bpy
+    sidebar = bl.sub("panels.sidebar")
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    p = bpy.context.view_layer.objects.active.painanim
+    layouts = [_draw_all(bpy, sidebar)]
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    layouts.append(_draw_all(bpy, sidebar))
+    _switch_all(p, True)
+    layouts.append(_draw_all(bpy, sidebar))
+    checked = 0
+    for layout in layouts:
+        bakes = [name for kind, _, name in layout.log if name == "painanim.bake_pain"]
+        assert len(bakes) == 1, f"{len(bakes)} Bake buttons"
+        for kind, text, split in layout.shown:
+            if not split or not text:
+                continue
+            limit = CHECK_FIT if kind == "check" else sidebar.LABEL_FIT
+            assert len(text) <= limit, f"{kind} {text!r} is cut at the default sidebar width"
+            checked += 1
+    assert checked > 60
+    # The clips get the whole width: their names are not cut either.
+    for layout in layouts:
+        clips = [(text, split) for kind, text, split in layout.shown if kind == "prop" and text in ("Walk", "Reaction")]
+        assert clips == [("Walk", False), ("Reaction", False)] or not clips
+
+
+def test_automatic_fields_show_the_value_the_bake_used(bl):
+    bpy = bl.bpy
+    sidebar = bl.sub("panels.sidebar")
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    p = bpy.context.view_layer.objects.active.painanim
+    before = _draw_all(bpy, sidebar).labels()
+    assert "Auto" in before and not any(t.startswith("Auto (") for t in before)
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    rep = p.last_bake()
+    labels = _draw_all(bpy, sidebar).labels()
+    assert f"Auto ({rep.loop.d_threshold:.2f} m)" in labels
+    assert f"Auto ({rep.loop.delta:.2f} m)" in labels
+    assert f"Auto ({rep.stage_seconds['hurt_loop']:.1f} s)" in labels
+    if rep.event is not None:
+        n = next(i for i, ev in enumerate(rep.events) if ev.peak == rep.event.peak)
+        assert f"Auto ({n})" in labels
+    # A value the user typed is not "what the bake chose": ticked and baked, then unticked,
+    # the field says only "Auto" again.
+    p.use_loop_threshold, p.loop_threshold = True, 3.0
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    p.use_loop_threshold = False
+    labels = _draw_all(bpy, sidebar).labels()
+    assert "Auto (3.00 m)" not in labels and f"Auto ({p.last_bake().loop.delta:.2f} m)" in labels
+
+
+def test_frame_fields_reset_when_their_clip_changes(bl):
+    bpy = bl.bpy
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    ob = bpy.context.view_layer.objects.active
+    p = ob.painanim
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    walk = p.walk_action
+    chosen = (p.walk_start, p.walk_end, p.reaction_start, p.reaction_end, p.loop_start, p.loop_end)
+    p.use_walk_range = p.use_loop_range = p.use_reaction_event = True
+    other = walk.copy()
+    other.name = "Other walk"
+    p.walk_action = other
+    w0, w1 = (int(round(x)) for x in other.frame_range)
+    assert (p.walk_start, p.walk_end, p.use_walk_range) == (w0, w1, False)
+    # The reaction's fields are the reaction clip's business: untouched by a new walk.
+    assert (p.reaction_start, p.reaction_end, p.loop_start, p.loop_end) == chosen[2:]
+    assert p.use_loop_range and p.use_reaction_event
+    p.reaction_action = walk
+    r0, r1 = (int(round(x)) for x in walk.frame_range)
+    assert (p.reaction_start, p.reaction_end, p.loop_start, p.loop_end) == (r0, r1, r0, r1)
+    assert not (p.use_reaction_range or p.use_loop_range or p.use_reaction_event)
+    assert chosen != (w0, w1, r0, r1, r0, r1)

@@ -314,6 +314,8 @@ def test_panels_register_and_draw_real_properties(bl):
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
     from types import MethodType, SimpleNamespace
 
+    for name in [n for n in ob.painanim.bl_rna.properties.keys() if n.startswith("use_")]:
+        setattr(ob.painanim, name, True)   # unticked, an automatic field shows "Auto (...)" instead
     sidebar = bl.sub("panels.sidebar")
     drawn = []
     for cls in sidebar.classes:
