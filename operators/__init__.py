@@ -7,9 +7,9 @@ the order of ``modules`` and in reverse, and errors propagate.  The batch comman
 
 import bpy
 
-from . import mannequin, markers, ops_import, ops_pain, props
+from . import mannequin, markers, ops_import, ops_pain, presets, props, rigmap
 
-modules = (props, ops_import, ops_pain, markers, mannequin)
+modules = (props, ops_import, ops_pain, markers, mannequin, presets, rigmap)
 _cli_handle = None
 
 

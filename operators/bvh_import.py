@@ -21,7 +21,7 @@ import numpy as np
 
 from ..painanim import bvh, pose, resample, space
 from ..painanim.motion import reorder_joints
-from . import control_rig, keys, nla, scene
+from . import control_rig, keys, nla, rigmap, scene
 from .rig import MAX_NAME_BYTES, blender_names, build_armature, rig_from_armature
 
 FPS_MODES = (
@@ -379,8 +379,7 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
         dst_map = _roles.detect(rig.skeleton, target_roles or None)
     except KeyError as exc:
         raise ValueError(f"role override: {exc.args[0]}") from None
-    report({"INFO"}, f"Bone roles: {name} matched the {src_map.rig} map, {ob.name} the {dst_map.rig} map"
-                     + (f"; no role for {', '.join(dst_map.unmapped[:10])}" if dst_map.unmapped else ""))
+    report({"INFO"}, f"Bone roles: {name} matched the {src_map.rig} map, {ob.name} the {dst_map.rig} map")
     on_rig = retarget.retarget(motion, rig.skeleton, source_roles=src_map, target_roles=dst_map,
                                target_up=rig.up, target_unit=rig.unit)
     unmatched = []
@@ -406,8 +405,8 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
         state.restore(context, [(None, None, action)])
         raise
     if unmatched:
-        report({"WARNING"}, f"{len(unmatched)} bones of {ob.name} have no match in {name} and keep their rest "
-                            f"pose: {', '.join(unmatched[:12])}{' ...' if len(unmatched) > 12 else ''}")
+        level, text = rigmap.unmatched_report(rig.skeleton, dst_map, unmatched, ob.name, name)
+        report({level}, text)
     report({"INFO"}, f"Imported {name} onto {ob.name}: {on_rig.num_frames} frames as action {action.name}, {kept}")
     _warn_rate(action, context.scene, report)
     return ob, action

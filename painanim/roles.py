@@ -190,6 +190,19 @@ def _check_role(role: str):
 
 # -- rig maps ---------------------------------------------------------------------------------------------
 _MAP_CACHE = None
+_EXTRA_DIRS = []
+
+
+def add_rigmap_dir(path) -> None:
+    """Read rig maps from the folder ``path`` too (the maps a user saved; files there that
+    cannot be read are skipped).  A map marked ``"user": true`` whose every bone is on a
+    skeleton is that skeleton's map, before any shipped one.  Forgets the maps and
+    detections read so far (call it again after writing a map there)."""
+    global _MAP_CACHE
+    if Path(path) not in _EXTRA_DIRS:
+        _EXTRA_DIRS.append(Path(path))
+    _MAP_CACHE = None
+    _DETECT_CACHE.clear()
 
 
 def rig_maps() -> list:
@@ -202,12 +215,17 @@ def rig_maps() -> list:
     global _MAP_CACHE
     if _MAP_CACHE is None:
         maps = []
-        for path in sorted(RIGMAP_DIR.glob("*.json")):
-            data = json.loads(path.read_text(encoding="utf-8"))
-            for v in data["variants"]:
-                for role in v["roles"]:
-                    _check_role(role)
-            data["_compiled"] = [re.compile(p.lower()) for p in data.get("prefixes", [])]
+        for path in sorted(RIGMAP_DIR.glob("*.json")) + [p for d in _EXTRA_DIRS for p in sorted(d.glob("*.json"))]:
+            try:
+                data = json.loads(path.read_text(encoding="utf-8"))
+                for v in data["variants"]:
+                    for role in v["roles"]:
+                        _check_role(role)
+                data["_compiled"] = [re.compile(p.lower()) for p in data.get("prefixes", [])]
+            except (OSError, ValueError, KeyError, TypeError, re.error):
+                if path.parent == RIGMAP_DIR:
+                    raise
+                continue
             maps.append(data)
         maps.sort(key=lambda d: (d.get("priority", 1000), d["rig"]))
         _MAP_CACHE = maps
@@ -622,6 +640,8 @@ def _detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:
         for v in m["variants"]:
             found, prefixed = _match_variant(skeleton, v, m["_compiled"])
             score = (sum(r in found for r in CORE_ROLES), len(found), prefixed, -m.get("priority", 1000))
+            if m.get("user") and len(found) == len(v["roles"]):   # a map saved for this very rig
+                score = (len(CORE_ROLES) + 1,) + score[1:]
             if best is None or score > best[0]:
                 best = (score, m["rig"], v["name"], found)
     generic = guess_roles(skeleton)

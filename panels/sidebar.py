@@ -9,8 +9,10 @@ clips, buttons and results around them are drawn here.
 
 import bpy
 
+from ..operators import rigmap
 from ..operators.nla import TRACK_PREFIX
 from ..operators.props import switch_name, used_values
+from ..painanim.roles import ROLES
 from ..painanim.settings import PainSettings, is_optional, section_fields
 
 
@@ -192,6 +194,10 @@ class PAINANIM_PT_timing(_SubPanel, bpy.types.Panel):
     section = "timing"
 
     def draw_settings(self, layout, ob, p):
+        row = layout.row(align=True)
+        row.menu("PAINANIM_MT_pain_presets", text=bpy.types.PAINANIM_MT_pain_presets.bl_label)
+        row.operator("painanim.pain_preset_add", text="", icon="ADD")
+        row.operator("painanim.pain_preset_add", text="", icon="REMOVE").remove_active = True
         draw_section(layout, ob, p, "timing")
 
 
@@ -293,6 +299,41 @@ def draw_last_bake(layout, rep) -> None:
         body.label(text=text, icon="ERROR" if bad else "BLANK1")
 
 
+class PAINANIM_PT_bones(_SubPanel, bpy.types.Panel):
+    """Which bone plays each body part: greyed where none does; editable, and saved as a
+    rig map that later imports and bakes use."""
+
+    bl_label = "Bone Map"
+    bl_idname = "PAINANIM_PT_bones"
+
+    def draw(self, context):
+        ob, p = _settings(context)
+        layout = self.layout
+        try:
+            skel, rm = rigmap.detected(ob)
+        except (ValueError, KeyError, IndexError) as exc:
+            layout.label(text=str(exc), icon="ERROR")
+            return
+        rows = {r.role: r for r in ob.data.painanim_bones.roles}
+        shown = rigmap.table(ob)
+        layout.label(text=f"Edited ({len(rows)} roles)" if rows else f"Found with the {rm.rig} map",
+                     icon="GREASEPENCIL" if rows else "VIEWZOOM")
+        col = layout.column(align=True)
+        for role in ROLES:
+            split = col.split(factor=0.4, align=True)
+            split.active = bool(shown.get(role))
+            split.label(text=rigmap.role_title(role))
+            if role in rows:
+                split.prop_search(rows[role], "bone", ob.data, "bones", text="")
+            else:
+                split.label(text=shown.get(role) or "none", icon="BONE_DATA" if shown.get(role) else "BLANK1")
+        for line in rigmap.unused_lines(*rigmap.unused_bones(skel, shown), limit=0):
+            layout.label(text=line)
+        row = layout.row(align=True)
+        row.operator("painanim.edit_bone_map", text="Find Again" if rows else "Edit", icon="GREASEPENCIL")
+        row.operator("painanim.save_rig_map", icon="FILE_TICK")
+
+
 class PAINANIM_PT_tracks(_SubPanel, bpy.types.Panel):
     bl_label = "Stage Tracks"
     bl_idname = "PAINANIM_PT_tracks"
@@ -327,6 +368,7 @@ classes = (
     PAINANIM_PT_loop,
     PAINANIM_PT_bake,
     PAINANIM_PT_tracks,
+    PAINANIM_PT_bones,
 )
 
 # Registered in order, unregistered in reverse; errors propagate.

@@ -62,6 +62,10 @@ class RecordingLayout:
         self.log.append(("operator", props, idname))
         return props
 
+    def menu(self, menu, **kw):
+        assert isinstance(getattr(self._bpy.types, menu, None), type), f"no menu {menu!r}"
+        self.log.append(("menu", None, menu))
+
     def separator(self, **kw):
         pass
 

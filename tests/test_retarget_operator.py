@@ -68,7 +68,7 @@ def test_retarget_onto_active_armature(bl, capfd, clip):
     assert bpy.context.view_layer.objects.active == ob and len([o for o in bpy.data.objects]) == 1
     assert _state(ob) == before, "the rig's rest pose, rotation modes, action or NLA changed"
     out = capfd.readouterr().out
-    assert "jaw" in out and "keep their rest pose" in out     # unmatched bones are reported
+    assert "face and finger bones" in out and "keep their rest pose" in out   # unmatched bones: one line
     act = bpy.data.actions["clip"]
     rig = rigs.rig_from_armature(ob)
     motion = readback.read_motion(ob, act, rig=rig)
