@@ -63,12 +63,24 @@ def reset_clip_frames(props, which: str) -> None:
         props.use_reaction_event = False
 
 
+def _clip_changed(props, which: str) -> None:
+    """Reset clip ``which``'s frame fields when another action was picked (Blender calls
+    this on every assignment, also of the same action: that one keeps its fields)."""
+    action = getattr(props, f"{which}_action")
+    key = f"_{which}_clip"
+    name = action.name_full if action is not None else ""
+    if props.get(key) == name:
+        return
+    props[key] = name
+    reset_clip_frames(props, which)
+
+
 def _walk_changed(self, context):
-    reset_clip_frames(self, "walk")
+    _clip_changed(self, "walk")
 
 
 def _reaction_changed(self, context):
-    reset_clip_frames(self, "reaction")
+    _clip_changed(self, "reaction")
 
 
 def used_values(rep) -> dict:

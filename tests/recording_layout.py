@@ -36,10 +36,19 @@ class RecordingLayout:
 
     row = column = box = split = column_flow = grid_flow = _child
 
+    def _check_icon(self, kw):
+        """An icon Blender does not have fails (a real panel would raise drawing it)."""
+        icon = kw.get("icon")
+        if icon is not None:
+            icons = self._bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items
+            assert icon in icons, f"no icon {icon!r}"
+
     def label(self, text="", **kw):
+        self._check_icon(kw)
         self.log.append(("label", None, text))
 
     def _show_prop(self, data, name, kw):
+        self._check_icon(kw)
         prop = data.bl_rna.properties[name]
         kind = "check" if prop.type == "BOOLEAN" and not getattr(prop, "is_array", False) else "prop"
         self.shown.append((kind, kw.get("text", prop.name), self.use_property_split))
@@ -58,6 +67,7 @@ class RecordingLayout:
     def operator(self, idname, **kw):
         mod, op = idname.split(".")
         rna = getattr(getattr(self._bpy.ops, mod), op).get_rna_type()   # raises if missing
+        self._check_icon(kw)
         props = OperatorProperties(rna)
         self.log.append(("operator", props, idname))
         return props

@@ -300,6 +300,8 @@ def test_frame_fields_reset_when_their_clip_changes(bl):
     walk = p.walk_action
     chosen = (p.walk_start, p.walk_end, p.reaction_start, p.reaction_end, p.loop_start, p.loop_end)
     p.use_walk_range = p.use_loop_range = p.use_reaction_event = True
+    p.walk_action = walk   # the same clip again (Blender calls the update anyway): nothing resets
+    assert p.use_walk_range and (p.walk_start, p.walk_end) == chosen[:2]
     other = walk.copy()
     other.name = "Other walk"
     p.walk_action = other

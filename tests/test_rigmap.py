@@ -142,3 +142,19 @@ def test_the_import_note_about_unmatched_bones_is_one_line(bl, metarig):
     level, text = rigmap.unmatched_report(skel, rm, face + others[:1], ob.name, "walk")
     assert level == "WARNING" and f"1 other bone: {others[0]}" in text
     assert set(roles.ROLES) >= set(rm.roles)
+
+
+def test_saved_maps_go_to_the_extensions_user_folder(bl, monkeypatch):
+    """Without the environment variable, maps go where Blender keeps an extension's user
+    files (kept across updates of the extension), inside this session's user folder."""
+    import os
+    from pathlib import Path
+
+    bpy = bl.bpy
+    rigmap = bl.sub("operators.rigmap")
+    monkeypatch.delenv(rigmap.ENV_DIR, raising=False)
+    path = rigmap.user_rigmap_dir()
+    assert path == Path(bpy.utils.extension_path_user(bl.module_name, path="rigmaps"))
+    assert path.is_dir() and path.name == "rigmaps" and "painanim" in str(path)
+    assert str(path).startswith(os.environ["BLENDER_USER_RESOURCES"])
+    assert path in bl.sub("painanim.roles")._EXTRA_DIRS   # read since the extension started
