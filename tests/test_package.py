@@ -47,7 +47,7 @@ def built_zip(tmp_path_factory):
 def test_zip_contents(built_zip):
     names = set(zipfile.ZipFile(built_zip).namelist())
     assert {"blender_manifest.toml", "__init__.py", "operators/scene.py", "painanim/bvh.py",
-            "panels/sidebar.py", "sample_bvh/walk_cmu_131_01.bvh"} <= names
+            "panels/sidebar.py", "sample_bvh/walk_cmu_131_01.bvh", "presets/painanim/stoic.py"} <= names
     leaked = [n for n in names if n.startswith(("tests/", ".ci/", ".venv", "dist/", "out/", "tools/", ".git"))
               or "__pycache__" in n]
     assert leaked == []
