@@ -216,6 +216,11 @@ class PAINANIM_OT_save_rig_map(bpy.types.Operator):
     def poll(cls, context):
         return _armature(context) is not None
 
+    def invoke(self, context, event):
+        if not self.name:
+            self.name = _armature(context).name
+        return context.window_manager.invoke_props_dialog(self)
+
     def execute(self, context):
         ob = _armature(context)
         try:
@@ -223,7 +228,14 @@ class PAINANIM_OT_save_rig_map(bpy.types.Operator):
         except (ValueError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Saved the rig map {path.stem} to {path}")
+        wanted = {role: bone for role, bone in table(ob).items() if bone}
+        _skel, rm = detected(ob)
+        lost = [role_title(r) for r, bone in wanted.items() if rm.roles.get(r) != bone]
+        if lost:
+            self.report({"WARNING"}, f"Saved {path.stem}, but on {ob.name} these roles do not hold (a role's bone must "
+                                     f"lie below the bone of the role above it): {', '.join(lost)}")
+        else:
+            self.report({"INFO"}, f"Saved the rig map {path.stem} to {path}")
         return {"FINISHED"}
 
 

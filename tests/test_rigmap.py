@@ -113,7 +113,7 @@ def test_a_saved_map_is_found_by_the_next_import_onto_those_bone_names(bl, user_
     assert roles.detect(dataclasses.replace(skel, names=["Char" + n for n in skel.names])).rig != rm.rig
 
 
-def test_a_bone_with_two_roles_or_a_broken_map_file_is_refused_plainly(bl, user_maps):
+def test_a_bone_with_two_roles_or_a_broken_map_file_is_refused_plainly(bl, user_maps, capfd):
     bpy = bl.bpy
     rigmap = bl.sub("operators.rigmap")
     roles = bl.sub("painanim.roles")
@@ -124,6 +124,13 @@ def test_a_bone_with_two_roles_or_a_broken_map_file_is_refused_plainly(bl, user_
     with pytest.raises(RuntimeError, match="'Head' plays both Neck and Head"):
         bpy.ops.painanim.save_rig_map(name="twice")
     assert not list(user_maps.glob("*.json"))
+    # A hand that is not below its forearm cannot hold: saved, and said so.
+    rows["neck"].bone, rows["hand_l"].bone = "Neck", "RightWrist"
+    rows["hand_r"].bone = ""
+    capfd.readouterr()
+    assert bpy.ops.painanim.save_rig_map(name="odd") == {"FINISHED"}
+    assert "these roles do not hold" in capfd.readouterr().out and (user_maps / "odd.json").exists()
+    (user_maps / "odd.json").unlink()
     (user_maps / "broken.json").write_text("{ not json")
     roles.add_rigmap_dir(user_maps)
     rigmap._DETECTED.clear()
