@@ -157,7 +157,7 @@ class PainSettings:
         switch=("use_walk_range", "Walk Range"), auto="its longest steady walking stretch",
         description="First and last frame of the walk clip to use")
     walk_off_heading: str = setting(
-        "clip", "choice", label="Walk-Off Heading", section="clips",
+        "clip", "choice", label="Walk Off", section="clips",
         items=(("clip", "As in the Clip", "The walk restarts facing the way the hurt pose faces and follows the "
                 "walk clip's own heading"),
                ("approach", "Keep the Approach's", "The character turns, while it starts walking, onto the way it "
