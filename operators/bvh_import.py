@@ -357,6 +357,26 @@ def parse_role_overrides(text: str) -> dict:
     return out
 
 
+def retarget_onto(motion, rig, roles, target_roles) -> tuple:
+    """``(on_rig, source_map, target_map)``: ``motion`` (Blender space) retargeted onto
+    ``rig`` (a :class:`.rig.Rig`) by bone roles, its joints in the rig's order; ``roles``
+    and ``target_roles`` are the user's role overrides (or empty).  Raises ValueError
+    naming a bad override."""
+    from ..painanim import retarget
+    from ..painanim import roles as _roles
+
+    try:
+        src_map = _roles.detect(motion.skeleton, roles or None)
+        dst_map = _roles.detect(rig.skeleton, target_roles or None)
+    except KeyError as exc:
+        raise ValueError(f"role override: {exc.args[0]}") from None
+    on_rig = retarget.retarget(motion, rig.skeleton, source_roles=src_map, target_roles=dst_map,
+                               target_up=rig.up, target_unit=rig.unit)
+    if on_rig.skeleton.names != rig.skeleton.names:
+        on_rig = reorder_joints(on_rig, rig.skeleton.names)
+    return on_rig, src_map, dst_map
+
+
 def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name, fps_mode, roles,
                target_roles, update_scene_range, cyclic, source_fps, report):
     """:func:`load` onto the armature ``ob``: ``motion`` (Blender space, resampled if
@@ -364,7 +384,6 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
     (the active action when ``ob`` plays none, else a fake user); the keys are checked
     before anything is made."""
     from ..painanim import retarget
-    from ..painanim import roles as _roles
 
     if ob.type != "ARMATURE":
         raise ValueError(f"{ob.name!r} is not an armature")
@@ -374,20 +393,12 @@ def _load_onto(context, ob, motion, name, filepath, *, frame_start, action_name,
                                      target_roles=target_roles, update_scene_range=update_scene_range,
                                      cyclic=cyclic, source_fps=source_fps, report=report)
     rig = rig_from_armature(ob)
-    try:
-        src_map = _roles.detect(motion.skeleton, roles or None)
-        dst_map = _roles.detect(rig.skeleton, target_roles or None)
-    except KeyError as exc:
-        raise ValueError(f"role override: {exc.args[0]}") from None
+    on_rig, src_map, dst_map = retarget_onto(motion, rig, roles, target_roles)
     report({"INFO"}, f"Bone roles: {name} matched the {src_map.rig} map, {ob.name} the {dst_map.rig} map")
-    on_rig = retarget.retarget(motion, rig.skeleton, source_roles=src_map, target_roles=dst_map,
-                               target_up=rig.up, target_unit=rig.unit)
     unmatched = []
     for w in on_rig.warnings:
         if w.startswith(retarget.UNMATCHED_PREFIX):
             unmatched = w[len(retarget.UNMATCHED_PREFIX):].split(", ")
-    if on_rig.skeleton.names != rig.skeleton.names:
-        on_rig = reorder_joints(on_rig, rig.skeleton.names)
     # Each bone keyed in the rotation mode it has: nothing about the user's bones changes.
     modes = [ob.pose.bones[n].rotation_mode for n in rig.skeleton.names]
     curves, values, groups = keys.pose_channels(on_rig, rig, rotation_mode=modes)

@@ -17,7 +17,6 @@ import bpy
 import numpy as np
 
 from ..painanim import armature, controls, pose, quat
-from ..painanim import roles as _roles
 from . import keys
 from .rig import Rig
 
@@ -265,22 +264,12 @@ def load_onto(context, ob, motion, name, filepath, *, frame_start, action_name, 
     """Import ``motion`` (Blender space) onto the generated rig ``ob`` as a new action
     keying its FK controls (see the module docstring); the worker behind
     ``bvh_import._load_onto`` for such rigs.  Returns ``(ob, action)``."""
-    from ..painanim import retarget
-    from ..painanim.motion import reorder_joints
     from . import bvh_import, nla
 
     rig = deform_rig(ob)
-    try:
-        src_map = _roles.detect(motion.skeleton, roles or None)
-        dst_map = _roles.detect(rig.skeleton, target_roles or None)
-    except KeyError as exc:
-        raise ValueError(f"role override: {exc.args[0]}") from None
+    on_rig, src_map, _ = bvh_import.retarget_onto(motion, rig, roles, target_roles)
     report({"INFO"}, f"Bone roles: {name} matched the {src_map.rig} map; {ob.name} is a generated Rigify rig: "
                      f"keying its FK controls")
-    on_rig = retarget.retarget(motion, rig.skeleton, source_roles=src_map, target_roles=dst_map,
-                               target_up=rig.up, target_unit=rig.unit)
-    if on_rig.skeleton.names != rig.skeleton.names:
-        on_rig = reorder_joints(on_rig, rig.skeleton.names)
     on_rig = straight_neck(on_rig)
     curves, values, groups = control_channels(ob, on_rig, rig)
     bvh_import.check_keys(name, curves, values)

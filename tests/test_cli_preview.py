@@ -11,8 +11,8 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 from conftest import REPO, SAMPLES
+from test_mannequin import _tones
 
 WALK = SAMPLES / "walk_cmu_131_01.bvh"
 REACTION = SAMPLES / "reaction_boxing_hit_fall_getup.bvh"
@@ -23,16 +23,6 @@ def _no_driver_env(tmp_path):
     empty = tmp_path / "no_egl_vendors"
     empty.mkdir()
     return dict(os.environ, __EGL_VENDOR_LIBRARY_DIRS=str(empty))
-
-
-def _tones(bpy, path):
-    """Shares of pixels in the mannequin's skin tones (head, hands) and its body tone."""
-    img = bpy.data.images.load(str(path))
-    px = np.empty(img.size[0] * img.size[1] * 4, dtype=np.float32)
-    img.pixels.foreach_get(px)
-    bpy.data.images.remove(img)
-    rgb = px.reshape(-1, 4)[:, :3]
-    return float(np.mean(rgb[:, 0] > rgb[:, 2] + 0.12)), float(np.mean(rgb[:, 2] > rgb[:, 0] + 0.04))
 
 
 def test_contact_sheet_of_a_bake_shows_the_mannequin(bl, tmp_path):
