@@ -467,6 +467,11 @@ def bake_one(args, settings, *, report=None) -> dict:
         result = bake.bake_pain(ctx, ob, walk, reaction, s, report=report)
     except bake.BakeError as exc:
         raise CliError(f"bake failed: {_one_line(exc)}") from None
+    if hasattr(ob, "painanim"):   # what Bake Pain warns about in the UI: no hit found, a clip's rate
+        from .ops_pain import bake_warnings
+
+        for why in bake_warnings(ob.painanim, result, scene.scene_fps(ctx.scene)):
+            report({"WARNING"}, why)
     if args.mannequin:
         from . import mannequin
 

@@ -153,3 +153,16 @@ def test_event_picks_the_reaction_and_the_report_lists_them(bl, tmp_path, capfd)
     assert _cli(bl)(args + ["--event", str(len(events)), "--overwrite"]) == 2
     err = capfd.readouterr().err.strip().splitlines()
     assert f"which has {len(events)}" in err[-1]
+
+
+def test_a_reaction_with_no_hit_warns_in_the_batch(bl, tmp_path, capfd):
+    """The batch warns as Bake Pain does: a clip without a blow given as the reaction (the
+    Bandai wave: no hit, push or fall), a real reaction gives no such warning."""
+    wave = mocap("bandai/bandai_d2_wave_right_hand.bvh")
+    out = tmp_path / "out.blend"
+    assert _cli(bl)(["bake", "--walk", str(WALK), "--reaction", str(wave), "--out", str(out)]) == 0
+    err = capfd.readouterr().err
+    assert "no hit, push or fall found in the reaction clip" in err, err
+    out2 = tmp_path / "out2.blend"
+    assert _cli(bl)(["bake", "--walk", str(WALK), "--reaction", str(REACTION), "--out", str(out2)]) == 0
+    assert "no hit" not in capfd.readouterr().err
