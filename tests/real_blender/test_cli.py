@@ -176,3 +176,28 @@ def test_bake_onto_a_saved_rigify_meta_rig(bpy, tmp_path):
     assert any(t.startswith("PainAnim: ") for t in arms.get("metarig", [])), arms
     report = json.loads(rep.read_text())
     assert report["bone_length_error"] < 1e-4, report["bone_length_error"]
+
+
+def test_bake_onto_a_saved_generated_rigify_rig(bpy, tmp_path):
+    """A production character: the control rig Rigify generates from its human meta-rig,
+    saved in a .blend; the batch keys its FK controls (the deforming DEF- bones follow)."""
+    rig = tmp_path / "rig.blend"
+    code = (
+        "import bpy, addon_utils\n"
+        "addon_utils.enable('rigify', default_set=True)\n"
+        "bpy.ops.wm.read_homefile(use_empty=True)\n"
+        "bpy.ops.object.armature_human_metarig_add()\n"
+        "bpy.ops.pose.rigify_generate()\n"
+        f"bpy.ops.wm.save_as_mainfile(filepath={str(rig)!r})\n"
+    )
+    proc = subprocess.run([_blender(bpy), "-b", "--python-exit-code", "1", "--python-expr", code],
+                          capture_output=True, text=True, timeout=600, env=dict(os.environ))
+    assert proc.returncode == 0 and rig.is_file(), proc.stderr[-3000:]
+    out, rep = tmp_path / "out.blend", tmp_path / "report.json"
+    proc = run_cli(bpy, "bake", "--walk", WALK, "--reaction", REACTION, "--onto", rig, "--armature", "rig",
+                   "--out", out, "--report", rep)
+    assert proc.returncode == 0, f"exit {proc.returncode}: {proc.stderr[-3000:]}"
+    assert "Traceback" not in proc.stderr + proc.stdout
+    arms = {a["name"]: a["tracks"] for a in _inspect_blend(bpy, out)}
+    assert any(t.startswith("PainAnim: ") for t in arms.get("rig", [])), arms
+    assert "generated Rigify rig" in proc.stdout, proc.stdout[-2000:]
