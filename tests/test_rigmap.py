@@ -30,12 +30,12 @@ def metarig(bl):
     (bpy 4.5 hangs at exit while an add-on's classes are registered)."""
     import addon_utils
 
-    addon_utils.enable("rigify", default_set=False)
+    addon_utils.enable("rigify", default_set=True)
     try:
         assert bl.bpy.ops.object.armature_human_metarig_add() == {"FINISHED"}
         yield bl.bpy.context.view_layer.objects.active
     finally:
-        addon_utils.disable("rigify", default_set=False)
+        addon_utils.disable("rigify", default_set=True)
 
 
 def _draw(bl):
