@@ -298,18 +298,19 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
     rolemap = _blend._detect_roles(base.skeleton)
     world = base.forward_kinematics()
     hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world)
-    if struck_from in ("left", "right") and s.impact_point is None and _failure(hand) > 1.0 and s.hand == "auto":
-        # "auto": the other hand, if it holds the struck side, before giving up the side
+    if not (struck_from in ("left", "right") and s.impact_point is None and _failure(hand) > 1.0):
+        return hand
+    if s.hand == "auto":
+        # the other hand, if it holds the struck side, before giving up the side
         other = "left" if hand.side == "right" else "right"
         alt = _solve(base, dataclasses.replace(s, hand=other), plan, windows, pops, struck_from, rolemap, world)
         if _failure(alt) <= 1.0:
             why = (f"the blow came from the {struck_from}; the {other} hand holds it (the {hand.side} arm's elbow "
                    f"would swing or pop holding that side)")
             return dataclasses.replace(alt, impact_reason=why)
-    if struck_from in ("left", "right") and s.impact_point is None and _failure(hand) > 1.0:
-        rear = _solve(base, s, plan, windows, pops, None, rolemap, world)
-        if _failure(rear) < _failure(hand):
-            why = (f"the blow came from the {struck_from}, but the {hand.side} arm cannot hold that side smoothly "
-                   f"(its elbow swings or pops): the rear of the head")
-            return dataclasses.replace(rear, impact_reason=why)
+    rear = _solve(base, s, plan, windows, pops, None, rolemap, world)
+    if _failure(rear) < _failure(hand):
+        why = (f"the blow came from the {struck_from}, but the {hand.side} arm cannot hold that side smoothly "
+               f"(its elbow swings or pops): the rear of the head")
+        return dataclasses.replace(rear, impact_reason=why)
     return hand
