@@ -153,51 +153,42 @@ def test_contact_sheet_renders_or_names_the_missing_egl(bpy, tmp_path):
     assert skin > 0.001 and cloth > 0.01, (skin, cloth)
 
 
-def test_bake_onto_a_saved_rigify_meta_rig(bpy, tmp_path):
-    """A TD's own character: Rigify's human meta-rig saved in a .blend (made here by a
-    `blender -b` with Rigify enabled), both clips retargeted onto it by bone roles."""
-    rig = tmp_path / "metarig.blend"
-    code = (
-        "import bpy, addon_utils\n"
-        "addon_utils.enable('rigify', default_set=True)\n"
-        "bpy.ops.wm.read_homefile(use_empty=True)\n"
-        "bpy.ops.object.armature_human_metarig_add()\n"
-        f"bpy.ops.wm.save_as_mainfile(filepath={str(rig)!r})\n"
-    )
-    proc = subprocess.run([_blender(bpy), "-b", "--python-exit-code", "1", "--python-expr", code],
-                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
-    assert proc.returncode == 0 and rig.is_file(), proc.stderr[-3000:]
-    out, rep = tmp_path / "out.blend", tmp_path / "report.json"
-    proc = run_cli(bpy, "bake", "--walk", WALK, "--reaction", REACTION, "--onto", rig, "--armature", "metarig",
-                   "--out", out, "--report", rep)
-    assert proc.returncode == 0, f"exit {proc.returncode}: {proc.stderr[-3000:]}"
-    assert "Traceback" not in proc.stderr + proc.stdout
-    arms = {a["name"]: a["tracks"] for a in _inspect_blend(bpy, out)}
-    assert any(t.startswith("PainAnim: ") for t in arms.get("metarig", [])), arms
-    report = json.loads(rep.read_text())
-    assert report["bone_length_error"] < 1e-4, report["bone_length_error"]
-
-
-def test_bake_onto_a_saved_generated_rigify_rig(bpy, tmp_path):
-    """A production character: the control rig Rigify generates from its human meta-rig,
-    saved in a .blend; the batch keys its FK controls (the deforming DEF- bones follow)."""
+def _bake_onto_saved_rigify(bpy, tmp_path, make_rig: str, armature: str, timeout: int):
+    """Save a Rigify rig made by ``make_rig`` (Python run in a ``blender -b`` with Rigify
+    enabled, after the human meta-rig is added) and bake both sample clips ``--onto`` it;
+    returns the bake's process and report after checking it left PainAnim tracks on
+    ``armature`` without a traceback."""
     rig = tmp_path / "rig.blend"
     code = (
         "import bpy, addon_utils\n"
         "addon_utils.enable('rigify', default_set=True)\n"
         "bpy.ops.wm.read_homefile(use_empty=True)\n"
         "bpy.ops.object.armature_human_metarig_add()\n"
-        "bpy.ops.pose.rigify_generate()\n"
+        f"{make_rig}"
         f"bpy.ops.wm.save_as_mainfile(filepath={str(rig)!r})\n"
     )
     proc = subprocess.run([_blender(bpy), "-b", "--python-exit-code", "1", "--python-expr", code],
-                          capture_output=True, text=True, timeout=600, env=dict(os.environ))
+                          capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
     assert proc.returncode == 0 and rig.is_file(), proc.stderr[-3000:]
     out, rep = tmp_path / "out.blend", tmp_path / "report.json"
-    proc = run_cli(bpy, "bake", "--walk", WALK, "--reaction", REACTION, "--onto", rig, "--armature", "rig",
+    proc = run_cli(bpy, "bake", "--walk", WALK, "--reaction", REACTION, "--onto", rig, "--armature", armature,
                    "--out", out, "--report", rep)
     assert proc.returncode == 0, f"exit {proc.returncode}: {proc.stderr[-3000:]}"
     assert "Traceback" not in proc.stderr + proc.stdout
     arms = {a["name"]: a["tracks"] for a in _inspect_blend(bpy, out)}
-    assert any(t.startswith("PainAnim: ") for t in arms.get("rig", [])), arms
+    assert any(t.startswith("PainAnim: ") for t in arms.get(armature, [])), arms
+    return proc, json.loads(rep.read_text())
+
+
+def test_bake_onto_a_saved_rigify_meta_rig(bpy, tmp_path):
+    """A TD's own character: Rigify's human meta-rig saved in a .blend, both clips
+    retargeted onto it by bone roles."""
+    _, report = _bake_onto_saved_rigify(bpy, tmp_path, "", "metarig", timeout=300)
+    assert report["bone_length_error"] < 1e-4, report["bone_length_error"]
+
+
+def test_bake_onto_a_saved_generated_rigify_rig(bpy, tmp_path):
+    """A production character: the control rig Rigify generates from its human meta-rig,
+    saved in a .blend; the batch keys its FK controls (the deforming DEF- bones follow)."""
+    proc, _ = _bake_onto_saved_rigify(bpy, tmp_path, "bpy.ops.pose.rigify_generate()\n", "rig", timeout=600)
     assert "generated Rigify rig" in proc.stdout, proc.stdout[-2000:]
