@@ -2,8 +2,9 @@
 
 Prints ratios measured in this run on this machine (no stored numbers):
   1. BVH import (parse + armature + action) of a 10,000-frame, 31-joint clip built by
-     repeating the motion lines of the real CMU walk, vs ``bpy.ops.import_anim.bvh``,
-     each into an empty scene (emptying it is not timed); the two armatures' evaluated
+     repeating the motion lines of the real CMU walk, at 120 fps, with One Key per Frame
+     (``fps_mode="KEEP"``: 10,000 keys a curve, as Blender's importer writes), vs
+     ``bpy.ops.import_anim.bvh``, each into an empty scene (emptying it is not timed); the two armatures' evaluated
      poses are compared too, and our import's phases are timed.  Target: >= 10x.
   2. Writing 10,000 frames x 31 bones (quaternions + root location) with our bulk
      writer vs one ``keyframe_insert`` per bone and frame.  The per-key baseline is
@@ -25,6 +26,11 @@ import numpy as np
 REPO = blender_env.REPO
 WALK = REPO / "sample_bvh" / "walk_cmu_131_01.bvh"
 sys.path.insert(0, str(REPO / "tests"))  # evaluated.py: the tests' evaluated bone heads
+
+
+# Like with like: Blender's importer keys every file frame, so ours does too ("One Key per
+# Frame"; the operator's default resamples the 120 fps file to the scene's 24 fps).
+OURS = {"scale_mode": "FACTOR", "scale": 1.0, "fps_mode": "KEEP"}
 
 
 def long_bvh(path: Path, frames: int) -> Path:
@@ -74,7 +80,7 @@ def bench_import(tmp: Path) -> bool:
         bpy.ops.wm.read_homefile(use_empty=True)
 
     def ours():
-        bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0)
+        bpy.ops.painanim.import_bvh(filepath=str(path), **OURS)
         return bpy.context.view_layer.objects.active
 
     def theirs():
@@ -87,7 +93,7 @@ def bench_import(tmp: Path) -> bool:
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
     ref = bpy.context.view_layer.objects.active
-    bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0)
+    bpy.ops.painanim.import_bvh(filepath=str(path), **OURS)
     mine = bpy.context.view_layer.objects.active
     frames = list(range(1, 10_001, 500))
     a = evaluated_heads(bpy.context, ref, frames)
@@ -104,8 +110,10 @@ def _import_phases(path: Path) -> str:
     import bpy
 
     bvh_import = blender_env.sub("operators.bvh_import")
+    # The functions ``bvh_import.load_files`` / ``load`` call on a One Key per Frame import.
     phases = {"parse": (bvh_import.bvh, "read_channels"), "armature": (bvh_import, "build_armature"),
-              "pose": (bvh_import.pose, "bone_channels"), "keys": (bvh_import.keys, "write_pose_curves")}
+              "pose": (bvh_import.pose, "bone_channels"), "curves": (bvh_import.keys, "pose_curves"),
+              "check": (bvh_import, "check_keys"), "keys": (bvh_import.keys, "write_pose_curves")}
     best = {}
     originals = {name: getattr(mod, fn) for name, (mod, fn) in phases.items()}
 
@@ -125,12 +133,15 @@ def _import_phases(path: Path) -> str:
         for _ in range(3):
             bpy.ops.wm.read_homefile(use_empty=True)
             t = time.perf_counter()
-            bpy.ops.painanim.import_bvh(filepath=str(path), scale_mode="FACTOR", scale=1.0)
+            bpy.ops.painanim.import_bvh(filepath=str(path), **OURS)
             dt = time.perf_counter() - t
             best["total"] = min(best.get("total", dt), dt)
     finally:
         for name, (mod, fn) in phases.items():
             setattr(mod, fn, originals[name])
+    missing = [k for k in phases if k not in best]
+    if missing:
+        raise RuntimeError(f"the import no longer calls {', '.join(missing)}: update the bench's phases")
     rest = best["total"] - sum(best[k] for k in phases)
     return (f"total {best['total']:.3f} s = " + ", ".join(f"{k} {best[k]:.3f}" for k in phases)
             + f", the rest (scene update, operator) {rest:.3f}")
