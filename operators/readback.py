@@ -7,6 +7,8 @@ applied.
 
 from __future__ import annotations
 
+import dataclasses
+
 import bpy
 
 import numpy as np
@@ -57,6 +59,9 @@ def read_motion(ob, action=None, slot=None, *, rig: Rig = None, frame_range=None
     pbs = ob.pose.bones
     eulers = {j: (e, pbs[skel.names[j]].rotation_mode) for j, e in euler.items()}
     translations, rotations = pose.motion_from_channels(skel, rig.rest_q, quats, loc, has_loc, eulers, axis_angle)
+    moving = has_loc & (np.ptp(translations, axis=0).max(axis=1) > 1e-9)
+    if np.any(moving & ~skel.position_channels):   # a keyed bone that travels (a Hips under a still root)
+        skel = dataclasses.replace(skel, position_channels=skel.position_channels | moving)
     if fps is None:
         fps = scene_fps(bpy.context.scene)
     return Motion(skel, translations, rotations, fps=fps, up=rig.up, unit=rig.unit, forward="-Y",

@@ -151,15 +151,62 @@ def _rest_extent(skeleton: Skeleton, joints) -> float:
     return float(np.ptp(pts, axis=0).max())
 
 
-def figure_height(motion: Motion) -> float:
-    """Rest-pose extent of the figure (:func:`body_joints` and their End Sites), in the motion's unit.
+def _path_length(skeleton: Skeleton, rest: np.ndarray, top: int, joint: int) -> float:
+    """Length of the bones from joint ``top`` down the hierarchy to ``joint`` (a
+    descendant of it) in the rest positions ``rest``."""
+    chain = skeleton.chain(joint)
+    chain = chain[chain.index(top):]
+    return float(np.linalg.norm(np.diff(rest[chain], axis=0), axis=1).sum())
 
-    The largest side of the bounding box, so a rest pose lying sideways (Bandai)
-    measures the same as an upright one; only the body below the root-motion joint, so
-    a still joint_Root far from the Hips (Bandai) is not part of the figure.  The
-    measure for everything relative to the figure's size (``Motion.figure_height``).
+
+def _head_top(skeleton: Skeleton, rest: np.ndarray, head: int) -> float:
+    """How far the farthest joint or End Site below the head joint lies from it at rest."""
+    below = skeleton.descendants(head)
+    ends = (rest + skeleton.end_sites)[below]
+    pts = np.concatenate((rest[below], ends[~np.isnan(ends).any(axis=1)]))
+    return float(np.linalg.norm(pts - rest[head], axis=1).max())
+
+
+def _chain_height(skeleton: Skeleton, joints) -> float:
+    """The standing height the bones make, whatever the rest pose: the mean straight leg
+    (thigh to ankle), the trunk up the hierarchy from where the legs and the head branch
+    to the head joint, and the head above it (its End Site or end joints, at least
+    ``2 * HEAD_RADIUS_OF_HEIGHT`` of the height: a head sphere of radius ``r_head``
+    centred ``r_head`` above the head joint).  0 when the roles are not found among
+    ``joints``."""
+    rm = detect_roles(skeleton)
+    names = ("head", "thigh_l", "shin_l", "foot_l", "thigh_r", "shin_r", "foot_r")
+    idx = {r: role_index(skeleton, r, rm) for r in names}
+    inside = set(joints)
+    if any(j is None or j not in inside for j in idx.values()):
+        return 0.0
+    if any(idx[f"thigh_{s}"] not in skeleton.chain(idx[f"foot_{s}"]) for s in "lr"):
+        return 0.0
+    chains = [skeleton.chain(idx[r]) for r in ("head", "thigh_l", "thigh_r")]
+    fork = 0
+    for c in zip(*chains):
+        if len(set(c)) != 1:
+            break
+        fork = c[0]
+    rest = skeleton.rest_positions()
+    legs = [_path_length(skeleton, rest, idx[f"thigh_{s}"], idx[f"foot_{s}"]) for s in "lr"]
+    trunk = float(np.mean(legs)) + _path_length(skeleton, rest, fork, idx["head"])
+    return max(trunk + _head_top(skeleton, rest, idx["head"]), trunk / (1.0 - 2.0 * HEAD_RADIUS_OF_HEIGHT))
+
+
+def figure_height(motion: Motion) -> float:
+    """Size of the figure (:func:`body_joints` and their End Sites) at rest, in the motion's unit.
+
+    The larger of the rest pose's extent (the largest side of its bounding box, so a
+    rest pose lying sideways, Bandai's, measures as an upright one) and the standing
+    height its bones make (:func:`_chain_height`: a rest pose whose legs and spine lie
+    folded along one axis, LaFAN1's, is 1.21 m across but 1.75 m tall); only the body
+    below the root-motion joint, so a still joint_Root far from the Hips (Bandai) is
+    not part of the figure.  The measure for everything relative to the figure's size
+    (``Motion.figure_height``).
     """
-    return _rest_extent(motion.skeleton, body_joints(motion))
+    joints = body_joints(motion)
+    return max(_rest_extent(motion.skeleton, joints), _chain_height(motion.skeleton, joints))
 
 
 def body_height(skeleton: Skeleton, rolemap=None) -> float:

@@ -240,13 +240,16 @@ class Motion:
         """The joint that carries the character's root motion.
 
         Joint 0 unless it never moves and a descendant's translation does (the Bandai
-        Namco files keep a still ``joint_Root`` above a moving ``Hips``).
+        Namco files keep a still ``joint_Root`` above a moving ``Hips``); "never moves"
+        allows single-precision noise (1e-6 of the largest translation).
         """
         t = self.translations
+        # still within single precision (a still root read back from Blender's float keys)
+        tol = max(1e-9, 1e-6 * float(np.abs(t).max(initial=0.0)))
         for j in range(len(self.skeleton)):
             if not self.skeleton.position_channels[j]:
                 continue
-            if len(t) > 1 and np.ptp(t[:, j], axis=0).max() > 1e-9:
+            if len(t) > 1 and np.ptp(t[:, j], axis=0).max() > tol:
                 return j
         return 0
 

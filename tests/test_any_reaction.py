@@ -96,10 +96,15 @@ def test_a_range_given_keeps_its_hit_and_reports_the_event_in_it(results):
 def test_the_hand_goes_to_the_side_the_blow_came_from(results):
     from painanim import anatomy
 
-    for case, walk in (("pushes_auto", "cmu"), ("boxing_x3", "cmu"), ("falls_auto", "bandai")):
+    for case, walk in (("pushes_auto", "cmu"), ("boxing_x3", "cmu"), ("falls_auto", "cmu"), ("falls_auto", "bandai")):
         r = _result(results, case, walk)
         rep = r.report
-        assert rep.impact_side == rep.event.from_side and rep.event.from_side in rep.impact_side_reason
+        assert rep.event.from_side in rep.impact_side_reason
+        if walk == "bandai":   # an arm that cannot hold the struck side holds the rear (docs/design.md §4)
+            assert rep.impact_side in (rep.event.from_side, "back")
+            assert rep.impact_side == rep.event.from_side or "cannot hold that side" in rep.impact_side_reason
+        else:
+            assert rep.impact_side == rep.event.from_side
         head = r.motion.skeleton.index(rep.impact_bone)
         forward, left, up = anatomy.body_axes(r.base_motion, head)
         towards = {"front": forward, "back": -forward, "left": left, "right": -left}[rep.impact_side]

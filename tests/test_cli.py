@@ -166,3 +166,20 @@ def test_a_reaction_with_no_hit_warns_in_the_batch(bl, tmp_path, capfd):
     out2 = tmp_path / "out2.blend"
     assert _cli(bl)(["bake", "--walk", str(WALK), "--reaction", str(REACTION), "--out", str(out2)]) == 0
     assert "no hit" not in capfd.readouterr().err
+
+
+@pytest.mark.parametrize("which", ["cmu", "same"])
+def test_a_walk_given_as_the_reaction_bakes_with_the_warning(bl, tmp_path, capfd, which):
+    """A Bandai walk as the reaction: its armature keeps the root motion on Hips under the
+    still joint_Root (read back from the keys, whose joint_Root carries float noise), so
+    the walk is a walk and not a stationary stretch with no cycle; the batch bakes it and
+    says that the clip holds no blow."""
+    bandai = mocap("bandai/bandai_d2_walk_normal.bvh")
+    walk = WALK if which == "cmu" else bandai
+    out, rep = tmp_path / "out.blend", tmp_path / "r.json"
+    code = _cli(bl)(["bake", "--walk", str(walk), "--reaction", str(bandai), "--out", str(out), "--report", str(rep)])
+    err = capfd.readouterr().err
+    assert code == 0, err
+    assert "no hit, push or fall found in the reaction clip" in err, err
+    report = json.loads(rep.read_text())
+    assert report["event"] is None and report["loop_material"] == "settled tail"

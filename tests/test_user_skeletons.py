@@ -155,3 +155,21 @@ def test_an_automatic_hand_is_the_one_that_holds_the_struck_side():
         assert (rep.impact_side, rep.hand) == (side, hand)
         assert f"the {hand} hand holds it" in rep.impact_side_reason
         assert rep.hand_options.arm_swing_ratio <= 1.5 and max(rep.hand_options.pop_ratio) <= 1.25
+
+
+def test_a_rest_pose_folded_along_one_axis_measures_its_standing_height():
+    """LaFAN1's OFFSET rest pose lays legs and spine along one axis (1.21 m across): the
+    figure's height comes from its bones (1.75 m, the standing head joint at 89 % of it,
+    as the head model puts it); every other shared clip keeps its rest-pose extent."""
+    for path in (FALLS, "lafan1/push1_subject2.bvh"):
+        m = read_clip(path)
+        h = m.figure_height()
+        assert 165.0 < h < 185.0   # centimetres
+        p = m.world_positions()
+        u = m.up_index
+        floor = np.percentile(p[..., u].min(axis=1), 5)
+        head = np.percentile(p[:, m.skeleton.index("Head"), u] - floor, 95)
+        assert 0.85 < head / h < 0.93
+    for path, before in ((BOXING, 173.257351), (CMU, 24.26704), (BANDAI, 183.69605),
+                         ("bandai/bandai_d1_byebye_wave.bvh", 193.69605)):
+        assert abs(read_clip(path).figure_height() / before - 1.0) < 0.01

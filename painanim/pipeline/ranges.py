@@ -120,12 +120,16 @@ def _event_within(evs: list, fps: float, first: int, last: int) -> tuple:
 
 def _loop_material(R: Motion, search: tuple, fps: float, world) -> tuple:
     """``(first, last, kind)``: what the hurt loop is made of, inside ``search``
-    (frames ``start .. stop-1``): the longest stationary stretch of ``LOOP_MIN_SECONDS``,
-    else the window's settled tail: its last ``LOOP_TAIL_SECONDS``, ending where a
-    shorter stationary stretch (``LOOP_SHORT_SECONDS``) ends if there is one (a short
-    hit or a stumble comes to rest there; the loop replays its small sway)."""
+    (frames ``start .. stop-1``): the longest stationary stretch of ``LOOP_MIN_SECONDS``
+    and of the graph's tabu window plus ``LOOP_SHORT_SECONDS`` (a shorter one has no
+    frame to jump back to), else the window's settled tail: its last
+    ``LOOP_TAIL_SECONDS``, ending where a shorter stationary stretch
+    (``LOOP_SHORT_SECONDS``) ends if there is one (a short hit or a stumble comes to
+    rest there; the loop replays its small sway)."""
+    # a stretch the graph can jump back in: longer than its tabu window by a short stretch
+    need = max(LOOP_MIN_SECONDS, motiongraph.TABU_SECONDS + LOOP_SHORT_SECONDS)
     try:
-        first, last = motiongraph.longest_stationary_stretch(R, LOOP_MIN_SECONDS, search=search, world=world)
+        first, last = motiongraph.longest_stationary_stretch(R, need, search=search, world=world)
         return first, last, "stationary stretch"
     except ValueError:
         pass
