@@ -10,7 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from .. import contacts, resample, retarget
+import numpy as np
+
+from .. import contacts, resample, retarget, roles
 from ..motion import Motion
 from ..settings import PainSettings
 from .ranges import Ranges, choose_ranges
@@ -57,6 +59,20 @@ class StagePart:
         return len(self.sources)
 
 
+def _rest(target: Motion):
+    """The target's local rotations on its tallest frame (head highest above the lowest
+    joint) when its all-identity rest is not a standing pose (LaFAN1), else None: the
+    retarget reads bone twist from it (docs/design.md §10), so the retargeted clip's
+    limbs turn about their axes as the target's own do and the blends between them do
+    not pass through half-turned bones."""
+    if retarget.rest_is_upright(target.skeleton):
+        return None
+    head = roles.detect(target.skeleton).index("head", target.skeleton)
+    pos, up = target.forward_kinematics()[0], target.up_index
+    tall = (pos[:, head] if head is not None else pos.max(axis=1))[:, up] - pos[..., up].min(axis=1)
+    return target.rotations[int(np.argmax(tall))]
+
+
 def same_space(walk: Motion, reaction: Motion, settings: PainSettings) -> tuple:
     """``(walk, reaction, fps)``: both clips on one skeleton, in one space, at the output
     frame rate.  Raises ValueError when their spaces differ."""
@@ -65,9 +81,9 @@ def same_space(walk: Motion, reaction: Motion, settings: PainSettings) -> tuple:
                          f"{reaction.up} up, {reaction.unit}); convert both (e.g. space.to_blender) first")
     if not walk.skeleton.same_structure(reaction.skeleton):
         if settings.skeleton == "reaction":
-            walk = retarget.retarget(walk, reaction.skeleton)
+            walk = retarget.retarget(walk, reaction.skeleton, target_rest=_rest(reaction))
         else:
-            reaction = retarget.retarget(reaction, walk.skeleton)
+            reaction = retarget.retarget(reaction, walk.skeleton, target_rest=_rest(walk))
     fps = settings.fps or reaction.fps
     return resample.resample(walk, fps), resample.resample(reaction, fps), float(fps)
 
