@@ -221,8 +221,24 @@ class Motion:
 
     # -- kinematics -------------------------------------------------------------------------
     def forward_kinematics(self) -> tuple:
-        """World positions ``(F, J, 3)`` and world rotations ``(F, J, 4)`` of every joint."""
-        return forward_kinematics(self.skeleton.parents, self.translations, self.rotations)
+        """World positions ``(F, J, 3)`` and world rotations ``(F, J, 4)`` of every joint
+        (new arrays on every call).
+
+        The result is kept on the Motion with a copy of what it was computed from; a later
+        call returns copies of it when the translations, rotations and parents are still
+        equal to those (arrays edited in place or replaced are seen), else recomputes."""
+        parents = self.skeleton.parents
+        cached = self.__dict__.get("_fk_cache")
+        if cached is not None:
+            par, t, q, pos, rot = cached
+            if (np.array_equal(par, parents) and t.shape == self.translations.shape and q.shape == self.rotations.shape
+                    and np.array_equal(t, self.translations) and np.array_equal(q, self.rotations)):
+                return pos.copy(), rot.copy()
+        pos, rot = forward_kinematics(parents, self.translations, self.rotations)
+        if self.num_frames >= _JOINT_MAJOR_FRAMES:
+            self.__dict__["_fk_cache"] = (parents.copy(), self.translations.copy(), self.rotations.copy(), pos, rot)
+            return pos.copy(), rot.copy()
+        return pos, rot
 
     def world_positions(self) -> np.ndarray:
         """World positions ``(F, J, 3)`` of every joint on every frame."""
@@ -285,16 +301,28 @@ def _levels(parents: np.ndarray) -> list:
     return out
 
 
+# From this many frames on, forward kinematics runs joint by joint on joint-major copies
+# (each joint's components contiguous over frames); below it, level by level.
+_JOINT_MAJOR_FRAMES = 128
+
+
 def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:
     """World positions and rotations from local translations and rotations.
 
-    ``parents (J,)`` with parents before children; ``translations (F, J, 3)``;
-    ``rotations (F, J, 4)``.  Returns ``(positions (F, J, 3), rotations (F, J, 4))``.
-    All joints of one depth are done together, so the cost is a few array operations
-    per level of the hierarchy, not per joint.
+    ``parents (J,)`` with parents before children; ``translations (F, J, 3)`` (or a
+    shape that broadcasts to it); ``rotations (F, J, 4)``.  Returns ``(positions (F, J, 3),
+    rotations (F, J, 4))``, new C-contiguous arrays.  Short clips are done one level of
+    the hierarchy at a time (all joints of one depth together); long ones one joint at
+    a time on joint-major copies, several times faster.  Both compute every number with
+    the same operations in the same order (:func:`quat.rotate`, :func:`quat.mul`), so
+    their results are identical to the bit.
     """
     parents = np.asarray(parents, dtype=np.int64)
+    rotations = np.asarray(rotations, dtype=float)
+    translations = np.asarray(translations, dtype=float)
     F, J = rotations.shape[:2]
+    if F >= _JOINT_MAJOR_FRAMES:
+        return _fk_joint_major(parents, np.broadcast_to(translations, (F, J, 3)), rotations)
     pos = np.empty((F, J, 3))
     rot = np.empty((F, J, 4))
     roots = parents < 0
@@ -305,6 +333,39 @@ def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations:
         pos[:, joints] = pos[:, par] + quat.rotate(prot, translations[:, joints])
         rot[:, joints] = quat.mul(prot, rotations[:, joints])
     return pos, rot
+
+
+def _fk_joint_major(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:
+    """:func:`forward_kinematics` one joint at a time on ``(J, C, F)`` copies (the
+    formulas of :func:`quat.rotate` and :func:`quat.mul`, term for term)."""
+    F, J = rotations.shape[:2]
+    T = np.ascontiguousarray(translations.transpose(1, 2, 0))
+    R = np.ascontiguousarray(rotations.transpose(1, 2, 0))
+    pos = np.empty((J, 3, F))
+    rot = np.empty((J, 4, F))
+    for j in range(J):
+        p = parents[j]
+        if p < 0:
+            pos[j] = T[j]
+            rot[j] = R[j]
+            continue
+        w, x, y, z = rot[p]
+        vx, vy, vz = T[j]
+        tx = 2.0 * (y * vz - z * vy)
+        ty = 2.0 * (z * vx - x * vz)
+        tz = 2.0 * (x * vy - y * vx)
+        px, py, pz = pos[p]
+        out = pos[j]
+        out[0] = px + (vx + w * tx + (y * tz - z * ty))
+        out[1] = py + (vy + w * ty + (z * tx - x * tz))
+        out[2] = pz + (vz + w * tz + (x * ty - y * tx))
+        bw, bx, by, bz = R[j]
+        q = rot[j]
+        q[0] = w * bw - x * bx - y * by - z * bz
+        q[1] = w * bx + x * bw + y * bz - z * by
+        q[2] = w * by - x * bz + y * bw + z * bx
+        q[3] = w * bz + x * by - y * bx + z * bw
+    return np.ascontiguousarray(pos.transpose(2, 0, 1)), np.ascontiguousarray(rot.transpose(2, 0, 1))
 
 
 def concat(parts, template: Motion = None, **labels) -> Motion:

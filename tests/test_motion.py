@@ -38,3 +38,38 @@ def test_concat_and_reorder(walk):
     assert np.allclose(pa[:, [names.index(n) for n in order]], pb, atol=1e-9)
     with pytest.raises(ValueError):
         concat([walk.frames(0, 0)])
+
+
+def test_fk_joint_by_joint_on_long_clips_equals_level_by_level_to_the_bit():
+    m = read_clip("cmu/cmu_131_01_start_walk_stop.bvh")
+    assert m.num_frames >= 4 * 128
+    sk = m.skeleton
+    long_pos, long_rot = forward_kinematics(sk.parents, m.translations, m.rotations)   # joint by joint
+    # The same frames in pieces of fewer than 128 frames: level by level.
+    pieces = [forward_kinematics(sk.parents, m.translations[a:a + 100], m.rotations[a:a + 100])
+              for a in range(0, m.num_frames, 100)]
+    assert np.array_equal(long_pos, np.concatenate([p for p, _ in pieces]))
+    assert np.array_equal(long_rot, np.concatenate([r for _, r in pieces]))
+    assert long_pos.flags.c_contiguous and long_rot.flags.c_contiguous
+    # Translations that broadcast (the rest offsets on every frame), as retargeting passes them.
+    rest = forward_kinematics(sk.parents, sk.offsets[None], m.rotations)[0]
+    assert np.array_equal(rest, forward_kinematics(sk.parents, np.broadcast_to(sk.offsets, m.translations.shape),
+                                                   m.rotations)[0])
+
+
+def test_motion_fk_is_kept_but_follows_edits_and_hands_out_new_arrays():
+    m = read_clip("cmu/cmu_131_01_start_walk_stop.bvh").copy()   # edited below: not the shared one
+    first = m.forward_kinematics()
+    again = m.forward_kinematics()
+    assert all(np.array_equal(a, b) and a is not b for a, b in zip(first, again))
+    again[0][:] = 0.0                         # a caller editing what it got changes nothing kept
+    assert np.array_equal(m.world_positions(), first[0])
+    knee = m.skeleton.index("LeftKnee")
+    m.rotations[300:, knee] = m.rotations[300:, knee][:, [1, 0, 2, 3]]   # edited in place
+    edited = m.forward_kinematics()
+    fresh = forward_kinematics(m.skeleton.parents, m.translations, m.rotations)
+    assert not np.array_equal(edited[0], first[0])
+    assert all(np.array_equal(a, b) for a, b in zip(edited, fresh))
+    m.translations = m.translations + 1.0     # replaced
+    assert np.array_equal(m.world_positions(),
+                          forward_kinematics(m.skeleton.parents, m.translations, m.rotations)[0])
