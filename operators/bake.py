@@ -83,6 +83,7 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     _, walk = read_clip(ob, walk_action, rig, context)
     _, reaction = read_clip(ob, reaction_action, rig, context)
     rig, (walk, reaction) = body_rig(ob, rig, (walk, reaction))  # face, fingers at rest: left out
+    t_read = time.perf_counter() - t0
     s = settings or PainSettings(fps=scene.scene_fps(context.scene))
     if s.fps is None or abs(s.fps - scene.scene_fps(context.scene)) > 1e-6:
         # Keys land one per scene frame: bake at the scene's rate.
@@ -95,6 +96,7 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     t1 = time.perf_counter()
     nla.write_layers(ob, rig, layers_for(result, output), frame_start=frame_start)
     t2 = time.perf_counter()
+    result.report.seconds["bake_read"] = t_read
     result.report.seconds["bake_write"] = t2 - t1
     result.report.seconds["bake_total"] = t2 - t0
     _store(ob, result, frame_start)

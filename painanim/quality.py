@@ -54,6 +54,8 @@ Nothing here mutates its inputs.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import anatomy, contacts, roles
@@ -93,6 +95,15 @@ def _runs(mask: np.ndarray) -> list:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
+def _column_runs(mask: np.ndarray) -> tuple:
+    """``(columns, starts, stops)``: every run of True in each column of a ``(F, P)`` bool
+    array, column by column, each column's runs in frame order (one pass)."""
+    m = np.zeros((mask.shape[0] + 2, mask.shape[1]), dtype=bool)
+    m[1:-1] = mask
+    col, edge = np.nonzero((m[1:] != m[:-1]).T)
+    return col[::2], edge[::2], edge[1::2]
+
+
 def _speed(pts: np.ndarray, fps: float) -> np.ndarray:
     """Per-frame speed of ``(F, ..., 3)`` points (central differences), per second."""
     if len(pts) < 2:
@@ -110,12 +121,12 @@ def stance(pts: np.ndarray, up: int, fps: float, u: float) -> np.ndarray:
     low = np.percentile(h, 5, axis=0)
     ok = (h - low <= STANCE_BAND * u) & (_speed(pts, fps) < STANCE_SPEED * u)
     need = max(1, int(round(STANCE_SECONDS * fps)))
-    out = np.zeros_like(ok)
-    for p in range(ok.shape[1]):
-        for a, b in _runs(ok[:, p]):
-            if b - a >= need:
-                out[a:b, p] = True
-    return out
+    col, a, b = _column_runs(ok)
+    long = b - a >= need
+    edges = np.zeros((ok.shape[0] + 1, ok.shape[1]), dtype=np.int64)
+    np.add.at(edges, (a[long], col[long]), 1)
+    np.add.at(edges, (b[long], col[long]), -1)
+    return np.cumsum(edges[:-1], axis=0) > 0
 
 
 def _ground(v: np.ndarray, up: int) -> np.ndarray:
@@ -137,12 +148,10 @@ def feet_figures(pts: np.ndarray, up: int, fps: float, u: float) -> dict:
     out["floor"], out["floor_lowest"] = float(np.median(low)), float(low.min())
     g = _ground(pts, up)
     slide = 0.0
-    for p in range(st.shape[1]):
-        for a, b in _runs(st[:, p]):
-            q = g[a:b, p]
-            lo, hi = q.min(axis=0), q.max(axis=0)
-            if np.linalg.norm(hi - lo) > slide:     # the box's diagonal bounds every distance
-                slide = max(slide, _diameter(q))
+    for p, a, b in zip(*(x.tolist() for x in _column_runs(st))):
+        q = g[a:b, p]
+        if math.dist(q.min(axis=0).tolist(), q.max(axis=0).tolist()) > slide:   # the box's diagonal bounds
+            slide = max(slide, _diameter(q))                                    # every distance
     out["slide"] = slide
     gs = np.where(st, _speed(g, fps), np.inf).min(axis=1)
     out["glide"] = float(gs[any_st].mean())
@@ -174,7 +183,8 @@ class Clip:
         self.pos = self.world[0]
         self.feet = contacts.foot_points(motion, self.world)
         self.groups = groups if groups is not None else body_groups(motion)
-        self.still = {g: group_speed(motion, j) < FROZEN_SPEED for g, j in self.groups.items()}
+        angles = _joint_angles(motion)
+        self.still = {g: group_speed(motion, j, angles) < FROZEN_SPEED for g, j in self.groups.items()}
         self.acc = _acceleration(self.pos, motion.fps)
 
     def span(self, frames) -> tuple | None:
@@ -196,15 +206,23 @@ def body_groups(motion: Motion) -> dict:
     return {g: np.flatnonzero(w > 0) for g, w in parts.items()}
 
 
-def group_speed(motion: Motion, joints) -> np.ndarray:
-    """``(F,)`` the largest local angular speed (deg/s) of ``joints``, frame to frame
-    (the last frame repeats the one before); zeros without joints or frames."""
-    q = motion.rotations[:, joints]
-    F = len(q)
-    if F < 2 or q.shape[1] == 0:
-        return np.zeros(F)
+def _joint_angles(motion: Motion) -> np.ndarray:
+    """``(F-1, J)`` each joint's local rotation angle (degrees) from each frame to the next."""
+    q = motion.rotations
     dot = np.abs(np.sum(q[1:] * q[:-1], axis=-1)).clip(0.0, 1.0)
-    speed = np.degrees(2.0 * np.arccos(dot)).max(axis=1) * motion.fps
+    return np.degrees(2.0 * np.arccos(dot))
+
+
+def group_speed(motion: Motion, joints, angles=None) -> np.ndarray:
+    """``(F,)`` the largest local angular speed (deg/s) of ``joints``, frame to frame
+    (the last frame repeats the one before); zeros without joints or frames.
+    ``angles``: the motion's :func:`_joint_angles`, when known."""
+    joints = np.asarray(joints, dtype=np.int64)
+    F = motion.num_frames
+    if F < 2 or len(joints) == 0:
+        return np.zeros(F)
+    angles = _joint_angles(motion) if angles is None else angles
+    speed = angles[:, joints].max(axis=1) * motion.fps
     return np.concatenate((speed, speed[-1:]))
 
 
@@ -222,9 +240,13 @@ def _near(values: np.ndarray, frames, win: int) -> float:
     f = np.unique(np.round(f[np.isfinite(f)]).astype(np.int64))
     if len(f) == 0 or len(values) == 0:
         return 0.0
-    mask = np.zeros(len(values), dtype=bool)
-    for x in f:
-        mask[max(0, x - win):max(0, min(len(values), x + win + 1))] = True
+    lo = np.maximum(f - win, 0)
+    hi = np.minimum(f + win + 1, len(values))
+    keep = hi > lo
+    edges = np.zeros(len(values) + 1, dtype=np.int64)
+    np.add.at(edges, lo[keep], 1)
+    np.add.at(edges, hi[keep], -1)
+    mask = np.cumsum(edges[:-1]) > 0
     return float(values[mask].max()) if mask.any() else 0.0
 
 

@@ -142,3 +142,27 @@ def test_measure_does_not_mutate(result):
               "left")
     after = [result.motion.rotations, result.extras["walk"].rotations, src]
     assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(before, after))
+
+
+def test_stance_runs_and_windows_equal_the_frame_by_frame_rules():
+    """The one-pass stance (runs of every foot point at once) and the window masks give
+    what the rules say frame by frame, on the real feet of a walk and on random masks."""
+    walk = read_clip(CMU)
+    u, up, fps = _u(walk), walk.up_index, walk.fps
+    pts = contacts.foot_points(walk)
+    h = pts[..., up]
+    ok = (h - np.percentile(h, 5, axis=0) <= Q.STANCE_BAND * u) & (Q._speed(pts, fps) < Q.STANCE_SPEED * u)
+    need = max(1, int(round(Q.STANCE_SECONDS * fps)))
+    expect = np.zeros_like(ok)
+    for p in range(ok.shape[1]):
+        for a, b in Q._runs(ok[:, p]):
+            expect[a:b, p] = b - a >= need
+    st = Q.stance(pts, up, fps, u)
+    assert st.any() and not st.all() and np.array_equal(st, expect)
+    rng = np.random.default_rng(3)
+    values = rng.random(300)
+    for frames in (rng.integers(-20, 330, 12).astype(float), np.array([np.nan, 0.0, 299.0]), np.array([500.0])):
+        mask = np.zeros(300, dtype=bool)
+        for x in np.unique(np.round(frames[np.isfinite(frames)]).astype(int)):
+            mask[max(0, x - 8):max(0, min(300, x + 9))] = True
+        assert Q._near(values, frames, 8) == (values[mask].max() if mask.any() else 0.0)

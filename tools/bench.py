@@ -1,6 +1,7 @@
 """`make bench`: PainAnim's speed, measured side by side with Blender's own tools.
 
-Prints ratios measured in this run on this machine (no stored numbers):
+Prints ratios measured in this run on this machine (no stored numbers), and the machine's
+load average when it starts and ends (times are best of several runs: load only adds):
   1. BVH import (parse + armature + action) of a 10,000-frame, 31-joint clip built by
      repeating the motion lines of the real CMU walk, at 120 fps, with One Key per Frame
      (``fps_mode="KEEP"``: 10,000 keys a curve, as Blender's importer writes), vs
@@ -15,6 +16,7 @@ Prints ratios measured in this run on this machine (no stored numbers):
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -188,13 +190,19 @@ def bench_bake() -> bool:
     return row("bake 10,000 frames x 31 bones", t_ours, t_theirs, 50)
 
 
+def _load() -> str:
+    """The machine's load (other work only adds time to every figure: read them with it)."""
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} CPUs"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.parse_args(argv)
     import bpy
 
     blender_env.enable()
-    print(f"PainAnim bench on bpy {bpy.app.version_string}, numpy {np.__version__}")
+    print(f"PainAnim bench on bpy {bpy.app.version_string}, numpy {np.__version__}; {_load()}")
     ok = True
     with tempfile.TemporaryDirectory() as tmp:
         ok &= bench_import(Path(tmp))
@@ -205,7 +213,7 @@ def main(argv=None) -> int:
         except ImportError:
             continue
         ok &= bool(mod.run())
-    print("all targets met" if ok else "SOME TARGETS MISSED")
+    print(("all targets met" if ok else "SOME TARGETS MISSED") + f"; {_load()}")
     return 0
 
 
