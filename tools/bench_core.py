@@ -8,7 +8,8 @@ root).  Everything printed is measured in this run, on this machine:
      (``settings.skeleton = "walk"``), ``stationary_seconds`` chosen (by trial runs,
      not timed) so that the result has exactly 2,400 frames.  The call itself is timed
      (best of 3: other work on the machine only adds time), retargeting included, and
-     the breakdown of ``result.report.seconds`` printed.  Target: < 1 s.
+     the breakdown of ``result.report.seconds`` printed.  Target: < 1 s (wall time, best
+     of 5; the run's CPU time is printed too).
   2. The hurt loop's motion graph (``motiongraph.build_graph`` + ``random_walk``) on
      5,000 frames: the boxing clip sampled at 5,000 evenly spaced times (real motion,
      no two frames alike), every frame a node, default threshold, and a walk as long
@@ -74,6 +75,20 @@ def best_of(runs: int, fn):
     return best, result
 
 
+def best_with_cpu(runs: int, fn):
+    """``(wall, cpu, result)`` of the run of ``fn`` with the least wall time of ``runs``;
+    ``cpu`` is that run's process time (on a loaded machine wall time grows, CPU time
+    much less: both say how loaded the figure is)."""
+    best, cpu, result = math.inf, math.inf, None
+    for _ in range(runs):
+        t, c = time.perf_counter(), time.process_time()
+        out = fn()
+        dt, dc = time.perf_counter() - t, time.process_time() - c
+        if dt < best:
+            best, cpu, result = dt, dc, out
+    return best, cpu, result
+
+
 def _settings_for(walk, boxing, frames: int) -> PainSettings:
     """Settings whose result has ``frames`` frames (trial runs: the recovery's length
     depends a little on where the loop ends, so the loop time is searched)."""
@@ -100,13 +115,14 @@ def _settings_for(walk, boxing, frames: int) -> PainSettings:
 def bench_pipeline() -> bool:
     walk, boxing = _read(WALK), _read(BOXING)
     s = _settings_for(walk, boxing, FRAMES)
-    dt, result = best_of(3, lambda: pipeline.make_it_hurt(walk, boxing, s))
+    dt, cpu, result = best_with_cpu(5, lambda: pipeline.make_it_hurt(walk, boxing, s))
     m = result.motion
     rep = result.report
     ok = m.num_frames == FRAMES and len(m.skeleton) == 31 and dt < PIPELINE_TARGET_S
     print(f"make_it_hurt: {m.num_frames:,} frames x {len(m.skeleton)} joints at {m.fps:g} fps "
           f"(CMU skeleton, boxing retargeted onto it, stationary_seconds {s.stationary_seconds:.3f}): "
-          f"{dt:.3f} s (target < {PIPELINE_TARGET_S:g} s: {'ok' if dt < PIPELINE_TARGET_S else 'MISSED'})")
+          f"{dt:.3f} s, CPU {cpu:.3f} s, best of 5 (target < {PIPELINE_TARGET_S:g} s: "
+          f"{'ok' if dt < PIPELINE_TARGET_S else 'MISSED'})")
     secs = rep.seconds
     print("  " + ", ".join(f"{k} {v:.3f}" for k, v in secs.items()))
     stages = ", ".join(f"{n} {(b - a + 1) / m.fps:.1f} s" for n, a, b in result.stages if n in pipeline.BODY_STAGES)

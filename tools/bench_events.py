@@ -26,13 +26,15 @@ WALK = ROOT / "tests" / "data" / "cmu" / "cmu_131_01_start_walk_stop.bvh"
 
 
 def _best(fn, n=3):
-    best, out = None, None
+    """``(wall, cpu, result)``: the least wall time of ``n`` runs and that run's CPU time."""
+    best, cpu, out = None, None, None
     for _ in range(n):
-        t = time.perf_counter()
-        out = fn()
-        dt = time.perf_counter() - t
-        best = dt if best is None else min(best, dt)
-    return best, out
+        t, c = time.perf_counter(), time.process_time()
+        res = fn()
+        dt, dc = time.perf_counter() - t, time.process_time() - c
+        if best is None or dt < best:
+            best, cpu, out = dt, dc, res
+    return best, cpu, out
 
 
 def run() -> bool:
@@ -45,21 +47,23 @@ def run() -> bool:
     long_take = concat([take, take.frames(0, int(63 * take.fps))])
     ok = True
     for name, m in (("102 s LaFAN1 take", take), ("165 s take", long_take)):
-        dt, evs = _best(lambda m=m: events.analyze(m))
+        dt, cpu, evs = _best(lambda m=m: events.analyze(m))
         kinds = {k: sum(e.kind == k for e in evs) for k in events.KINDS}
         met = dt < TARGET_S or name != "165 s take"
         ok &= met
-        print(f"events.analyze, {name} ({m.num_frames:,} frames x {len(m.skeleton)} joints): {dt:.3f} s "
+        print(f"events.analyze, {name} ({m.num_frames:,} frames x {len(m.skeleton)} joints): {dt:.3f} s, "
+              f"CPU {cpu:.3f} s "
               f"(target < {TARGET_S:g} s for 165 s: {'ok' if met else 'MISSED'}); "
               + ", ".join(f"{v} {k}" for k, v in kinds.items()))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bvh.BvhWarning)
         walk = space.to_blender(bvh.read(WALK))
-    dt, result = _best(lambda: pipeline.make_it_hurt(walk, long_take))
+    dt, cpu, result = _best(lambda: pipeline.make_it_hurt(walk, long_take))
     rep = result.report
     met = dt < PIPELINE_TARGET_S
     ok &= met
-    print(f"make_it_hurt, 165 s take, event chosen automatically: {dt:.3f} s (target < {PIPELINE_TARGET_S:g} s: "
+    print(f"make_it_hurt, 165 s take, event chosen automatically: {dt:.3f} s, CPU {cpu:.3f} s "
+          f"(target < {PIPELINE_TARGET_S:g} s: "
           f"{'ok' if met else 'MISSED'}); {rep.event.kind} at {rep.event.peak / rep.fps:.1f} s, "
           f"{result.motion.num_frames} frames; " + ", ".join(f"{k} {v:.3f}" for k, v in rep.seconds.items()))
     return ok

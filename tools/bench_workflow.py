@@ -63,16 +63,18 @@ def bench_bake() -> bool:
     print("  by stage: " + _stage_costs(rep))
     ob = _fresh_samples()
     _bake_with_length(ob, 600)
-    times = []
+    times, cpus = [], []
     for _ in range(5):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         bpy.ops.painanim.bake_pain()
         times.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
     best = min(times)
     n = max(s.frame_end for s in ob.painanim.stages)
     ok = best < 0.150
     print(f"re-bake of {n} frames (interactive): best {best * 1000:.0f} ms of 5, median "
-          f"{np.median(times) * 1000:.0f} ms (target < 150 ms: {'ok' if ok else 'BELOW TARGET'})")
+          f"{np.median(times) * 1000:.0f} ms, CPU of the best {cpus[int(np.argmin(times))] * 1000:.0f} ms "
+          f"(target < 150 ms: {'ok' if ok else 'BELOW TARGET'})")
     print("  by stage (last re-bake): " + _stage_costs(ob.painanim.last_bake().seconds))
     return ok
 
