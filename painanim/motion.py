@@ -302,8 +302,11 @@ def _levels(parents: np.ndarray) -> list:
 
 
 # From this many frames on, forward kinematics runs joint by joint on joint-major copies
-# (each joint's components contiguous over frames); below it, level by level.
+# (each joint's components contiguous over frames); up to _SCALAR_FRAMES frames, in
+# Python floats (a few numbers per joint: array calls would cost more than the sums);
+# in between, level by level.
 _JOINT_MAJOR_FRAMES = 128
+_SCALAR_FRAMES = 8
 
 
 def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:
@@ -311,11 +314,12 @@ def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations:
 
     ``parents (J,)`` with parents before children; ``translations (F, J, 3)`` (or a
     shape that broadcasts to it); ``rotations (F, J, 4)``.  Returns ``(positions (F, J, 3),
-    rotations (F, J, 4))``, new C-contiguous arrays.  Short clips are done one level of
-    the hierarchy at a time (all joints of one depth together); long ones one joint at
-    a time on joint-major copies, several times faster.  Both compute every number with
-    the same operations in the same order (:func:`quat.rotate`, :func:`quat.mul`), so
-    their results are identical to the bit.
+    rotations (F, J, 4))``, new C-contiguous arrays.  Clips of a few frames are done in
+    Python floats, short ones one level of the hierarchy at a time (all joints of one
+    depth together), long ones one joint at a time on joint-major copies: whichever is
+    fastest for the size.  All compute every number with the same operations in the
+    same order (:func:`quat.rotate`, :func:`quat.mul`), so their results are identical
+    to the bit.
     """
     parents = np.asarray(parents, dtype=np.int64)
     rotations = np.asarray(rotations, dtype=float)
@@ -323,6 +327,8 @@ def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations:
     F, J = rotations.shape[:2]
     if F >= _JOINT_MAJOR_FRAMES:
         return _fk_joint_major(parents, np.broadcast_to(translations, (F, J, 3)), rotations)
+    if F <= _SCALAR_FRAMES:
+        return _fk_scalar(parents, np.broadcast_to(translations, (F, J, 3)), rotations)
     pos = np.empty((F, J, 3))
     rot = np.empty((F, J, 4))
     roots = parents < 0
@@ -333,6 +339,35 @@ def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations:
         pos[:, joints] = pos[:, par] + quat.rotate(prot, translations[:, joints])
         rot[:, joints] = quat.mul(prot, rotations[:, joints])
     return pos, rot
+
+
+def _fk_scalar(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:
+    """:func:`forward_kinematics` of a few frames in Python floats (IEEE doubles, as
+    numpy's): the formulas of :func:`quat.rotate` and :func:`quat.mul`, term for term."""
+    F, J = rotations.shape[:2]
+    par = parents.tolist()
+    out_pos, out_rot = [], []
+    for t, q in zip(translations.tolist(), rotations.tolist()):
+        pos, rot = [None] * J, [None] * J
+        for j in range(J):
+            p = par[j]
+            if p < 0:
+                pos[j], rot[j] = t[j], q[j]
+                continue
+            w, x, y, z = rot[p]
+            vx, vy, vz = t[j]
+            tx = 2.0 * (y * vz - z * vy)
+            ty = 2.0 * (z * vx - x * vz)
+            tz = 2.0 * (x * vy - y * vx)
+            px, py, pz = pos[p]
+            pos[j] = (px + (vx + w * tx + (y * tz - z * ty)), py + (vy + w * ty + (z * tx - x * tz)),
+                      pz + (vz + w * tz + (x * ty - y * tx)))
+            bw, bx, by, bz = q[j]
+            rot[j] = (w * bw - x * bx - y * by - z * bz, w * bx + x * bw + y * bz - z * by,
+                      w * by - x * bz + y * bw + z * bx, w * bz + x * by - y * bx + z * bw)
+        out_pos.append(pos)
+        out_rot.append(rot)
+    return (np.array(out_pos, dtype=float).reshape(F, J, 3), np.array(out_rot, dtype=float).reshape(F, J, 4))
 
 
 def _fk_joint_major(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:

@@ -40,7 +40,7 @@ def test_concat_and_reorder(walk):
         concat([walk.frames(0, 0)])
 
 
-def test_fk_joint_by_joint_on_long_clips_equals_level_by_level_to_the_bit():
+def test_fk_joint_by_joint_and_in_floats_equals_level_by_level_to_the_bit():
     m = read_clip("cmu/cmu_131_01_start_walk_stop.bvh")
     assert m.num_frames >= 4 * 128
     sk = m.skeleton
@@ -51,6 +51,13 @@ def test_fk_joint_by_joint_on_long_clips_equals_level_by_level_to_the_bit():
     assert np.array_equal(long_pos, np.concatenate([p for p, _ in pieces]))
     assert np.array_equal(long_rot, np.concatenate([r for _, r in pieces]))
     assert long_pos.flags.c_contiguous and long_rot.flags.c_contiguous
+    # A few frames (Python floats) equal the same frames among more (level by level).
+    for few in (1, 2, 8):
+        idx = np.arange(few) * 97 % m.num_frames
+        some = forward_kinematics(sk.parents, m.translations[idx], m.rotations[idx])
+        assert np.array_equal(some[0], long_pos[idx]) and np.array_equal(some[1], long_rot[idx])
+        assert some[0].flags.c_contiguous and some[0].dtype == np.float64
+    assert forward_kinematics(sk.parents, m.translations[:0], m.rotations[:0])[0].shape == (0, len(sk), 3)
     # Translations that broadcast (the rest offsets on every frame), as retargeting passes them.
     rest = forward_kinematics(sk.parents, sk.offsets[None], m.rotations)[0]
     assert np.array_equal(rest, forward_kinematics(sk.parents, np.broadcast_to(sk.offsets, m.translations.shape),
