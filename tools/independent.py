@@ -169,12 +169,14 @@ def _span(frames, n, pad=0):
 
 
 # -- the figures ----------------------------------------------------------------------------
-def head_inside(w: World):
-    """(seconds any arm segment is inside the head sphere, deepest penetration (m, >0 inside))."""
+def head_depth(w: World, sides=("l", "r")):
+    """(F,) how deep (m, > 0 inside) the deepest arm segment of ``sides`` is in the head
+    sphere on each frame (-inf without a head or arms)."""
     sk, rm = w.m.skeleton, w.rm
+    depth = np.full(len(w.pos), -np.inf)
     h = _role(sk, rm, "head")
     if h is None:
-        return 0.0, 0.0
+        return depth
     kids = sk.children(h)
     if kids:
         c = max(kids, key=lambda k: np.linalg.norm(sk.offsets[k]))
@@ -186,8 +188,7 @@ def head_inside(w: World):
     axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
     r = HEAD_R * w.u
     centre = w.pos[:, h] + r * axis
-    depth = np.full(len(w.pos), -np.inf)
-    for s in "lr":
+    for s in sides:
         ua, fa, hand = (_role(sk, rm, f"{x}_{s}") for x in ("upper_arm", "forearm", "hand"))
         if None in (ua, fa, hand):
             continue
@@ -202,8 +203,13 @@ def head_inside(w: World):
             t = np.clip(np.sum((centre - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0, 1)
             d = np.linalg.norm(a + t[:, None] * ab - centre, axis=-1)
             depth = np.maximum(depth, r - d)
-    inside = depth > 0
-    return float(inside.sum() / w.fps), float(max(depth.max(), 0.0))
+    return depth
+
+
+def head_inside(w: World):
+    """(seconds any arm segment is inside the head sphere, deepest penetration (m, >0 inside))."""
+    depth = head_depth(w)
+    return float((depth > 0).sum() / w.fps), float(max(depth.max(), 0.0))
 
 
 def groups(w: World):
@@ -495,6 +501,22 @@ def renamed(motion):
                           name="bandai_ue")
 
 
+def mirror(motion):
+    """``skeleton_fixtures.mirrored`` with suffix sides swapped too (``Foot_L`` <-> ``Foot_R``):
+    that fixture swaps only the words Left/Right, so a mirrored Bandai clip keeps ``_L`` on the
+    joints now on the body's right, a skeleton facing backwards."""
+    from skeleton_fixtures import mirrored
+    m = mirrored(motion)
+    names = []
+    for n in m.skeleton.names:
+        for a, b in (("_L", "_R"), ("_R", "_L")):
+            if n.endswith(a):
+                n = n[:-2] + b
+                break
+        names.append(n)
+    return m.replace(skeleton=m.skeleton.__class__(**{**m.skeleton.__dict__, "names": names}))
+
+
 def _raw(rel):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -502,18 +524,18 @@ def _raw(rel):
 
 
 def unseen_walks(tmp: Path) -> dict:
-    from skeleton_fixtures import as_mixamo, mirrored
+    from skeleton_fixtures import as_mixamo
     cmu, bandai = _raw("cmu/cmu_131_01_start_walk_stop.bvh"), _raw("bandai/bandai_d2_walk_normal.bvh")
-    return {"cmu_mixamo": as_mixamo(cmu, tmp / "cmu_mixamo.bvh"), "bandai_mirrored": mirrored(bandai),
+    return {"cmu_mixamo": as_mixamo(cmu, tmp / "cmu_mixamo.bvh"), "bandai_mirrored": mirror(bandai),
             "bandai_ue": renamed(bandai)}
 
 
 def unseen_reactions(tmp: Path) -> dict:
     """name -> (clip, settings overrides)."""
-    from skeleton_fixtures import as_mixamo, mirrored
+    from skeleton_fixtures import as_mixamo
     box, fall = _raw("assimp/boxing_hit_stagger_fall_getup.bvh"), _raw("lafan1/fallAndGetUp3_subject1.bvh")
-    return {"box_stagger": (box.frames(1980, 2151), {}), "box_mirrored": (mirrored(box), {}),
-            "fall_mirrored": (mirrored(fall), {}),
+    return {"box_stagger": (box.frames(1980, 2151), {}), "box_mirrored": (mirror(box), {}),
+            "fall_mirrored": (mirror(fall), {}),
             "fall_mixamo_one": (as_mixamo(fall, tmp / "fall_mixamo.bvh"), {"reaction_range": (240, 420)}),
             "getup": (fall.frames(276, 420), {})}
 
