@@ -102,3 +102,20 @@ def test_loop_repeats_sees_a_window_played_twice(result):
     doubled = m.take(src)
     assert base == result.report.quality.loop_repeats == 0
     assert I.loop_repeats(I.World(doubled, u), lo, hi) > 0
+
+
+def test_a_head_without_a_bone_is_centred_above_the_neck_line():
+    """LaFAN1's Head ends in a zero-length End Site: the sphere's centre lies 8.5 cm from the
+    head joint, on the neck-to-head line (a zero bone put it on the joint itself, and the
+    arm on the face counted inside a sphere sunk into the neck)."""
+    fall = read_clip("lafan1/fallAndGetUp3_subject1.bvh").frames(0, 60)
+    u = fall.figure_height() / 1.7
+    w = I.World(fall, u)
+    h, n = I._role(fall.skeleton, w.rm, "head"), I._role(fall.skeleton, w.rm, "neck")
+    assert np.linalg.norm(fall.skeleton.end_sites[h]) == 0
+    c = I.head_centre(w)
+    off = c - w.pos[:, h]
+    line = w.pos[:, h] - w.pos[:, n]
+    cos = np.sum(off * line, -1) / np.linalg.norm(off, axis=-1) / np.linalg.norm(line, axis=-1)
+    assert np.linalg.norm(off, axis=-1) == pytest.approx(I.HEAD_R * u)
+    assert cos.min() > 0.999

@@ -21,7 +21,7 @@ Definitions (short on purpose):
 * Glide (per stage): per stance frame, the horizontal speed of the slowest stance point;
   the stage's mean.  Limit: 1.2x the sources' (the larger of walk and reaction).
 * Head: a sphere of radius 8.5 cm centred 8.5 cm along the head bone (head joint towards
-  its child, else its End Site, else away from the neck).  Arm bones: upper arm, forearm,
+  its longest child, else its End Site, else, both of zero length, away from the neck).  Arm bones: upper arm, forearm,
   hand and every bone below the hand to its End Sites, as segments; the exact distance of
   each segment to the centre.  Figure: seconds (all frames, both arms) a segment is inside;
   limit 0.
@@ -169,25 +169,34 @@ def _span(frames, n, pad=0):
 
 
 # -- the figures ----------------------------------------------------------------------------
+def head_centre(w: World):
+    """(F, 3) the head sphere's centre (definitions above), or None without a head."""
+    sk, rm = w.m.skeleton, w.rm
+    h = _role(sk, rm, "head")
+    if h is None:
+        return None
+    kids = [k for k in sk.children(h) if np.linalg.norm(sk.offsets[k]) > 1e-6]
+    if kids:
+        c = max(kids, key=lambda k: np.linalg.norm(sk.offsets[k]))
+        axis = w.pos[:, c] - w.pos[:, h]
+    elif np.isfinite(sk.end_sites[h]).all() and np.linalg.norm(sk.end_sites[h]) > 1e-6:
+        axis = w.ends[:, h] - w.pos[:, h]
+    else:  # no head bone (LaFAN1's zero End Site): away from the neck
+        n = _role(sk, rm, "neck")
+        axis = w.pos[:, h] - w.pos[:, sk.parents[h] if n is None else n]
+    axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    return w.pos[:, h] + HEAD_R * w.u * axis
+
+
 def head_depth(w: World, sides=("l", "r")):
     """(F,) how deep (m, > 0 inside) the deepest arm segment of ``sides`` is in the head
     sphere on each frame (-inf without a head or arms)."""
     sk, rm = w.m.skeleton, w.rm
     depth = np.full(len(w.pos), -np.inf)
-    h = _role(sk, rm, "head")
-    if h is None:
+    centre = head_centre(w)
+    if centre is None:
         return depth
-    kids = sk.children(h)
-    if kids:
-        c = max(kids, key=lambda k: np.linalg.norm(sk.offsets[k]))
-        axis = w.pos[:, c] - w.pos[:, h]
-    elif np.isfinite(sk.end_sites[h]).all():
-        axis = w.ends[:, h] - w.pos[:, h]
-    else:
-        axis = w.pos[:, h] - w.pos[:, _role(sk, rm, "neck") or sk.parents[h]]
-    axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
     r = HEAD_R * w.u
-    centre = w.pos[:, h] + r * axis
     for s in sides:
         ua, fa, hand = (_role(sk, rm, f"{x}_{s}") for x in ("upper_arm", "forearm", "hand"))
         if None in (ua, fa, hand):
