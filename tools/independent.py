@@ -14,10 +14,13 @@ Definitions (short on purpose):
   below 0.3 m/s, in runs of >= 3 frames.
 * Floor (per body stage): median over the stage's frames with a stance of the lowest stance
   point's height, minus the reaction's floor (the same over the reaction frames the result
-  uses).  Limit: |floor| <= 1.5 cm.
+  uses).  Limit: |floor| <= 1.5 cm.  ``floor_deepest_cm``, the deepest stance frame the same
+  way, is reported, not flagged: the source walks' own stance frames spread 1.5-2 cm below
+  their median (CMU, Bandai).
 * Slide (per stage): the largest horizontal extent (max pairwise distance) of one stance run
-  of one point inside the stage.  Limit: max(2 cm, the source's own), the source's own
-  being the same figure over the walk / reaction frames that feed the stage.
+  of one point inside the stage.  Limit: max(2 cm, the source's own) + 2 mm (a stance run
+  cut by the stage's edge measures a little differently from the source's), the source's
+  own being the same figure over the walk / reaction frames that feed the stage.
 * Glide (per stage): per stance frame, the horizontal speed of the slowest stance point;
   the stage's mean.  Limit: 1.2x the sources' (the larger of walk and reaction).
 * Head: a sphere of radius 8.5 cm centred 8.5 cm along the head bone (head joint towards
@@ -71,6 +74,7 @@ from painanim.settings import PainSettings  # noqa: E402
 DATA = REPO / "tests" / "data"
 STANCE_BAND, STANCE_SPEED, STANCE_RUN = 0.025, 0.3, 3
 FLOOR, SLIDE, GLIDE = 0.015, 0.02, 1.2
+SLIDE_TOL = 0.002  # a stage showing the source's own frames measures its slide within this of the source's
 HEAD_R = 0.085
 FROZEN_SPEED, FROZEN_S = 0.005, 0.25
 RELEASE, BOUNDARY, WIN = 1.2, 1.5, 5
@@ -135,13 +139,14 @@ class World:
                     out[a:b, p] = True
         return out
 
-    def feet_figures(self, lo, hi):
-        """(floor height or None, slide, glide) over frames lo..hi-1."""
+    def feet_figures(self, lo, hi, deepest=False):
+        """(floor height or None, slide, glide) over frames lo..hi-1; with ``deepest``, the
+        floor is the deepest stance frame's instead of the median."""
         st, pts = self.stance(lo, hi), self.feet[lo:hi]
         if not st.any():
             return None, 0.0, 0.0
         h = np.where(st, pts[..., self.up], np.inf).min(axis=1)
-        floor = float(np.median(h[np.isfinite(h)]))
+        floor = float((np.min if deepest else np.median)(h[np.isfinite(h)]))
         g = _flat(pts, self.up)
         slide = 0.0
         for p in range(st.shape[1]):
@@ -339,7 +344,9 @@ def figures(result) -> dict:
             if f2 is not None:
                 s_sl.append(a)
                 s_gl.append(b)
+        deep = w.feet_figures(lo, hi + 1, deepest=True)[0]
         st = {"floor_cm": None if fl is None or rfloor is None else (fl - rfloor) * cm, "slide_cm": sl * cm,
+              "floor_deepest_cm": None if deep is None or rfloor is None else (deep - rfloor) * cm,
               "source_slide_cm": max(s_sl) * cm if s_sl else None, "glide": gl * cm,
               "source_glide": max(s_gl) * cm if s_gl else None,
               "travel_deg": travel(w, lo, hi + 1) if name in WALK_STAGES else None}
@@ -399,7 +406,7 @@ def over(f: dict) -> list:
     for name, s in f["stages"].items():
         if s["floor_cm"] is not None and abs(s["floor_cm"]) > FLOOR * 100:
             bad.append(f"floor:{name}")
-        if s["slide_cm"] > max(SLIDE * 100, s["source_slide_cm"] or 0.0):
+        if s["slide_cm"] > max(SLIDE * 100, s["source_slide_cm"] or 0.0) + SLIDE_TOL * 100:
             bad.append(f"slide:{name}")
         if s["source_glide"] is not None and s["glide"] > GLIDE * s["source_glide"]:
             bad.append(f"glide:{name}")
