@@ -3,14 +3,18 @@
     painanim bake --walk W.bvh|DIR --reaction R.bvh [--onto rig.blend [--armature NAME]]
                   [--settings s.json] --out out.blend|DIR [--report r.json] [--preview out.mp4]
                   [--contact-sheet sheet.png] [--mannequin] [--fps N] [--jobs N] [--overwrite]
-                  [--event N|auto]
+                  [--event N|auto] [--reaction-range A:B] [--loop-range A:B] [--walk-range A:B]
 
 Without ``--onto`` a new armature is made from the reaction clip and the walk is
 retargeted onto it; with it, both clips are retargeted onto that file's armature (the
 only one, or ``--armature``) and the whole file is saved with PainAnim's tracks added.
-``--settings`` is JSON with PainSettings fields only (lengths in metres, frames of each
-clip at its own rate); unknown keys are rejected by name.  A directory of walks is
-baked one output per clip (``NAME.blend`` and its report ``NAME.json``) on a pool of
+``--settings`` is JSON with PainSettings fields only (lengths in metres; ranges in frames
+of each clip as imported, at the scene's rate: ``--fps``, or the ``--onto`` file's; or in
+seconds from the clip's first frame with ``"range_unit": "seconds"``); unknown keys are
+rejected by name.  ``--reaction-range``, ``--loop-range`` and ``--walk-range`` set those
+ranges, in frames (``595:800``) or in seconds (``19.8s:26.7s``, the same whatever the
+file's and the scene's rates).  A directory of walks is baked one output per clip
+(``NAME.blend`` and its report ``NAME.json``) on a pool of
 worker processes, ``--jobs`` of them (1 to the number of cores; 0, the default: all).
 
 Inputs are checked before anything is baked (docs/design.md §11): the settings file is
@@ -86,6 +90,11 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--jobs", type=int, default=0,
                    help="worker processes for a directory, 1..cores (default 0: all cores)")
     b.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
+    for which, eg in (("reaction", "595:800 or 19.8s:26.7s"), ("loop", "736:799 or 24.5s:26.6s"),
+                      ("walk", "60:249 or 2s:8.3s")):
+        b.add_argument(f"--{which}-range", dest=f"{which}_range", metavar="FIRST:LAST",
+                       help=f"the {which} range, in frames of the clip as imported (at the scene's rate) or in "
+                            f"seconds from its first frame (e.g. {eg}); overrides the settings file")
     b.add_argument("--event", default="auto",
                    help="which of the reaction clip's hits, pushes and falls to react to, counted from 0 "
                         "(default: auto, the first whose recovery is in the clip; --report lists them)")
@@ -202,6 +211,56 @@ def with_event(settings, event: str):
         return PainSettings.from_dict(dict(base, reaction_event=int(event)))
     except ValueError as exc:
         raise CliError(f"--event: {_one_line(exc)}") from None
+
+
+RANGE_FLAGS = (("--reaction-range", "reaction_range"), ("--loop-range", "loop_range"), ("--walk-range", "walk_range"))
+_NUMBER = r"(\d{1,12}(?:\.\d{0,12})?|\.\d{1,12})"
+_RANGE = re.compile(rf"{_NUMBER}(s?):{_NUMBER}(s?)")
+
+
+def parse_range(flag: str, text: str) -> tuple:
+    """``((first, last), unit)`` of a ``FIRST:LAST`` option: whole frames (``595:800``)
+    or seconds, each end written with ``s`` (``19.8s:26.7s``); CliError naming ``flag``
+    otherwise.  The numbers are checked against the clip when it is read."""
+    m = _RANGE.fullmatch(text.strip().lower())
+    if m is None:
+        raise CliError(f"{flag}: {text[:40]!r} is not FIRST:LAST in frames (595:800) or seconds (19.8s:26.7s)")
+    a, unit_a, b, unit_b = m.groups()
+    if unit_a != unit_b:
+        raise CliError(f"{flag}: {text!r} mixes frames and seconds; write both ends in one (19.8s:26.7s)")
+    if unit_a:
+        return (float(a), float(b)), "seconds"
+    if "." in a + b:
+        raise CliError(f"{flag}: {text!r}: frames are whole numbers (seconds end with s: 19.8s:26.7s)")
+    return (int(a), int(b)), "frames"
+
+
+def with_ranges(settings, args):
+    """``settings`` (None: the defaults) with the ``--*-range`` options applied; all the
+    ranges, given and from the settings file, must be in one unit (``range_unit``).
+    CliError naming the option."""
+    given = {name: (flag,) + parse_range(flag, getattr(args, name)) for flag, name in RANGE_FLAGS
+             if getattr(args, name, None) is not None}
+    if not given:
+        return settings
+    from ..painanim.settings import PainSettings
+
+    base = (settings or PainSettings()).to_dict()
+    units = {unit for _, _, unit in given.values()}
+    if len(units) > 1:
+        raise CliError(f"{' and '.join(f for f, _, _ in given.values())}: give every range in frames or every "
+                       f"range in seconds")
+    unit = units.pop()
+    kept = [name for name in ("reaction_range", "loop_range", "walk_range") if name not in given and base[name]]
+    if kept and base["range_unit"] != unit:
+        raise CliError(f"{next(iter(given.values()))[0]} is in {unit} but the settings file's {kept[0]} is in "
+                       f"{base['range_unit']}; give every range in one unit")
+    base.update({name: list(value) for name, (_, value, _) in given.items()}, range_unit=unit)
+    try:
+        return PainSettings.from_dict(base)
+    except ValueError as exc:
+        flag = next((f for f, name in RANGE_FLAGS if f"'{name}'" in str(exc)), "--*-range")
+        raise CliError(f"{flag}: {_one_line(exc)}") from None
 
 
 # ------------------------------------------------------------------------------------
@@ -537,10 +596,10 @@ def _worker_command(args, walk: Path, out: Path, report: Path = None) -> list:
     import bpy
 
     rest = ["bake", "--walk", str(walk), "--reaction", args.reaction, "--out", str(out), "--fps", str(args.fps)]
-    for opt in ("onto", "armature", "settings", "event"):
+    for opt in ("onto", "armature", "settings", "event", "reaction_range", "loop_range", "walk_range"):
         v = getattr(args, opt)
         if v:
-            rest += [f"--{opt}", v]
+            rest += [f"--{opt.replace('_', '-')}", v]
     if args.mannequin:
         rest.append("--mannequin")
     if report:
@@ -627,7 +686,7 @@ def cli_main(argv) -> int:
             return int(exc.code or 0)
         _check_inputs(args)
         _check_renderer(args)
-        settings = with_event(load_settings(args.settings), args.event)
+        settings = with_ranges(with_event(load_settings(args.settings), args.event), args)
         if Path(args.walk).is_dir():
             return bake_directory(args, settings)
         bake_one(args, settings)

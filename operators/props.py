@@ -12,6 +12,7 @@ bake's stage ranges and quality figures are this group's own properties.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import bpy
 from bpy.props import (
@@ -145,6 +146,34 @@ def switch_name(f: dataclasses.Field) -> str:
     return f.metadata.get("switch", (f"use_{f.name}",))[0]
 
 
+def seconds_name(prop: str) -> str:
+    """The seconds view of frame property ``prop`` (``reaction_start_seconds``)."""
+    return f"{prop}_seconds"
+
+
+def _scene_rate() -> float:
+    from .scene import scene_fps
+
+    sc = bpy.context.scene
+    return scene_fps(sc) if sc is not None else 30.0
+
+
+def _seconds_property(prop: str, clip: str, name: str, what: str):
+    """A FloatProperty showing frame property ``prop`` as seconds from the first key of the
+    ``clip`` action at the scene's rate (what the Seconds unit draws); setting it sets
+    ``prop`` to the nearest frame, so both always agree."""
+    def get(self):
+        return float(getattr(self, prop) - _frame0(self, clip)) / _scene_rate()
+
+    def set_(self, value):
+        frame = round(value * _scene_rate()) + _frame0(self, clip) if math.isfinite(value) else 0
+        setattr(self, prop, int(min(max(frame, -SCENE_FRAME_LIMIT), SCENE_FRAME_LIMIT)))
+
+    return FloatProperty(name=name, unit="TIME_ABSOLUTE", get=get, set=set_, precision=2, step=10,
+                         min=-SCENE_FRAME_LIMIT, max=SCENE_FRAME_LIMIT,
+                         description=f"{what}: seconds from the {clip} action's first key (the nearest frame)")
+
+
 def _limits(m: dict) -> dict:
     return {k: m[k] for k in ("min", "max", "soft_min", "soft_max") if k in m}
 
@@ -167,6 +196,7 @@ def _field_properties(f: dataclasses.Field) -> dict:
         for prop, word, name, frame in zip(m["props"], ("First", "Last"), ("Start", "End"), value):
             out[prop] = IntProperty(name=name, default=frame, min=-SCENE_FRAME_LIMIT, max=SCENE_FRAME_LIMIT,
                                     description=f"{word} of the {label.lower()}: a frame of the {m['clip']} action")
+            out[seconds_name(prop)] = _seconds_property(prop, m["clip"], name, f"{word} of the {label.lower()}")
     elif kind == "number":
         unit = {"unit": _UNITS[m["unit"]]} if m.get("unit") in _UNITS else {}
         out[f.name] = FloatProperty(default=value, **unit, **_limits(m), **common)
@@ -213,6 +243,8 @@ def _core_value(props, f: dataclasses.Field, frame0: dict):
     if m["kind"] == "frames":
         first, last = (getattr(props, name) for name in m["props"])
         f0 = frame0[m["clip"]]
+        if getattr(props, "range_unit", "frames") == "seconds":   # the same frames, in seconds
+            return (first - f0) / frame0["fps"], (last - f0) / frame0["fps"]
         return first - f0, last - f0
     value = getattr(props, f.name)
     if m["kind"] in ("number", "vector"):
@@ -234,7 +266,7 @@ def to_pain_settings(props, fps: float, *, reaction_frame0: int = None, walk_fra
     defaults.  Raises ValueError naming a bad setting.  Does not change ``props``.
     """
     frame0 = {"reaction": _frame0(props, "reaction") if reaction_frame0 is None else reaction_frame0,
-              "walk": _frame0(props, "walk") if walk_frame0 is None else walk_frame0}
+              "walk": _frame0(props, "walk") if walk_frame0 is None else walk_frame0, "fps": fps}
     host = {"fps": fps}
     values = {}
     for f in dataclasses.fields(settings_cls):
@@ -246,11 +278,14 @@ def to_pain_settings(props, fps: float, *, reaction_frame0: int = None, walk_fra
     return settings_cls(**values).validate()
 
 
-def from_pain_settings(props, settings, *, reaction_frame0: int = 0, walk_frame0: int = 0) -> None:
+def from_pain_settings(props, settings, *, reaction_frame0: int = 0, walk_frame0: int = 0, fps: float = None) -> None:
     """Set the armature's properties ``props`` from ``settings`` (the inverse of
     :func:`to_pain_settings`; a None field turns its switch off and keeps the value
-    shown).  Fields the host decides are left out.  Does not mutate ``settings``."""
+    shown; ranges in seconds become the nearest frames at ``fps``, default the scene's).
+    Fields the host decides are left out.  Does not mutate ``settings``."""
     frame0 = {"reaction": reaction_frame0, "walk": walk_frame0}
+    rate = _scene_rate() if fps is None else fps
+    per_frame = rate if settings.range_unit == "seconds" else 1
     for f in dataclasses.fields(settings):
         m = f.metadata
         if "decided_by" in m:
@@ -262,7 +297,7 @@ def from_pain_settings(props, settings, *, reaction_frame0: int = 0, walk_frame0
                 continue
         if m["kind"] == "frames":
             for name, frame in zip(m["props"], value):
-                setattr(props, name, int(frame) + frame0[m["clip"]])
+                setattr(props, name, int(round(frame * per_frame)) + frame0[m["clip"]])
         elif m["kind"] == "text" and "blank" in m and value == f.default:
             setattr(props, f.name, "")
         else:

@@ -156,6 +156,11 @@ class PainSettings:
         clip="walk", props=("walk_start", "walk_end"), custom=(1, 250),
         switch=("use_walk_range", "Walk Range"), auto="its longest steady walking stretch",
         description="First and last frame of the walk clip to use")
+    range_unit: str = setting(
+        "frames", "choice", label="Ranges In", section="clips",
+        items=(("frames", "Frames", "Ranges are frames of each clip, counted from its first frame"),
+               ("seconds", "Seconds", "Ranges are times in seconds from each clip's first frame (any fraction)")),
+        description="Whether the walk, reaction and loop ranges are frames or seconds of their clips")
     walk_off_heading: str = setting(
         "clip", "choice", label="Walk Off", section="clips",
         items=(("clip", "As in the Clip", "The walk restarts facing the way the hurt pose faces and follows the "
@@ -272,8 +277,9 @@ class PainSettings:
         fields together (``theta_upper < theta_lower``, the result's budget, see
         :meth:`result_seconds`).  Returns self; raises ValueError naming the first bad
         field, its value and what is allowed, and nothing else.  Does not mutate self."""
+        seconds = isinstance(self.range_unit, str) and self.range_unit == "seconds"   # ranges in seconds
         for f in dataclasses.fields(self):
-            check_field(f, getattr(self, f.name))
+            check_field(f, getattr(self, f.name), seconds=seconds and f.metadata["kind"] == "frames")
         if not self.theta_upper < self.theta_lower:
             lo = _field_of(self, "theta_upper").metadata["min"]
             raise ValueError(f"setting 'theta_upper': {_shown(self.theta_upper)} must be below theta_lower "
@@ -376,8 +382,8 @@ def _shown(value) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-def allowed(f: dataclasses.Field) -> str:
-    """What field ``f`` accepts, in words, from its metadata."""
+def allowed(f: dataclasses.Field, seconds: bool = False) -> str:
+    """What field ``f`` accepts, in words, from its metadata (``seconds``: a range in seconds)."""
     m = f.metadata
     unit = {"seconds": " seconds", "length": " (a length)", "frames": " frames"}.get(m.get("unit"), "")
     kind = m["kind"]
@@ -391,13 +397,16 @@ def allowed(f: dataclasses.Field) -> str:
         text = f"a name of 1 to {MAX_NAME} characters"
     elif kind == "vector":
         text = f"three numbers, each from {m['min']:g} to {m['max']:g}{unit}"
+    elif seconds:
+        text = f"[first, last], seconds with {m['min']} <= first < last <= {m['max']}"
     else:
         text = f"[first, last], whole frames with {m['min']} <= first < last <= {m['max']}"
     return text + (f", or null ({m['auto']})" if is_optional(f) else "")
 
 
-def _problem(f: dataclasses.Field, value) -> str | None:
-    """What is wrong with ``value`` for field ``f`` (None: nothing).  Never raises."""
+def _problem(f: dataclasses.Field, value, seconds: bool = False) -> str | None:
+    """What is wrong with ``value`` for field ``f`` (None: nothing; ``seconds``: a frames
+    field holding seconds).  Never raises."""
     m = f.metadata
     kind = m["kind"]
     if value is None:
@@ -414,7 +423,7 @@ def _problem(f: dataclasses.Field, value) -> str | None:
     if not isinstance(value, (list, tuple)) or len(value) != size:
         return f"{_shown(value)} is not a list of {size}"
     for x in value:
-        bad = _number_problem(x, m["min"], m["max"], integer=kind == "frames")
+        bad = _number_problem(x, m["min"], m["max"], integer=kind == "frames" and not seconds)
         if bad:
             return f"in {_shown(value)}, {bad}"
     if kind == "frames" and not value[0] < value[1]:
@@ -440,9 +449,10 @@ def _number_problem(value, lo, hi, *, integer: bool) -> str | None:
     return None if inside else f"{_shown(value)} is out of range"
 
 
-def check_field(f: dataclasses.Field, value) -> None:
+def check_field(f: dataclasses.Field, value, seconds: bool = False) -> None:
     """Raise ValueError naming field ``f``, ``value`` and what is allowed when ``value``
-    does not fit ``f``'s metadata (type, finiteness, limits); nothing else is raised."""
-    bad = _problem(f, value)
+    does not fit ``f``'s metadata (type, finiteness, limits; ``seconds``: a frame range
+    given in seconds); nothing else is raised."""
+    bad = _problem(f, value, seconds)
     if bad:
-        raise ValueError(f"setting {f.name!r}: {bad}; allowed: {allowed(f)}")
+        raise ValueError(f"setting {f.name!r}: {bad}; allowed: {allowed(f, seconds)}")

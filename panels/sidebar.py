@@ -11,7 +11,7 @@ import bpy
 
 from ..operators import rigmap
 from ..operators.nla import TRACK_PREFIX
-from ..operators.props import switch_name, used_values
+from ..operators.props import seconds_name, switch_name, used_values
 from ..painanim.roles import ROLES
 from ..painanim.settings import PainSettings, is_optional, section_fields
 
@@ -97,10 +97,11 @@ def _optional(layout, p, f, used, heading=None):
     row = layout.row(heading=heading or m["label"], align=True)
     row.prop(p, flag, text="")
     sub = row.row(align=True)
-    if m["kind"] == "frames":   # the fields show the frames the last bake chose
+    if m["kind"] == "frames":   # the fields show the frames the last bake chose (or those in seconds)
         sub.active = getattr(p, flag)
+        seconds = getattr(p, "range_unit", "frames") == "seconds"
         for name in m["props"]:
-            sub.prop(p, name, text="")
+            sub.prop(p, seconds_name(name) if seconds else name, text="")
     elif getattr(p, flag):
         sub.prop(p, f.name, text="")
     else:
@@ -173,7 +174,9 @@ class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
             _draw_clip(layout, ob, p, which, [f for f in fields if f.name.startswith(which)], used)
         shown = {f.name for f in fields if f.name.startswith(("walk", "reaction"))}
         for f in fields:
-            if f.name not in shown:
+            if f.name == "range_unit":   # Frames | Seconds, for every range above
+                layout.prop(p, f.name, expand=True)
+            elif f.name not in shown:
                 _draw_field(layout, ob, p, f, used)
         layout.prop(p, "frame_start")
 

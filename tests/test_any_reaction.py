@@ -143,3 +143,50 @@ def test_the_frame_budget_holds_at_the_reactions_own_rate():
     PainSettings(fps=None, stationary_seconds=500).validate()   # fine in seconds ...
     with pytest.raises(ValueError, match="51768 frames at 100 fps"):
         pipeline.make_it_hurt(walk, box, PainSettings(fps=None, stationary_seconds=500))   # ... not in frames
+
+
+def test_ranges_in_seconds_are_the_frames_they_name():
+    """range_unit="seconds": ranges are times from each clip's first frame (fractions
+    allowed), the same timeline as the frames they fall on."""
+    walk, box = read_clip(WALKS["cmu"]), read_clip(BOXING)
+    frames = pipeline.make_it_hurt(walk, box, PainSettings(reaction_range=(1980, 2150), walk_range=(240, 960)))
+    secs = pipeline.make_it_hurt(walk, box, PainSettings(range_unit="seconds", reaction_range=(19.8, 21.5),
+                                                         walk_range=(2.0, 8.0)))
+    a, b = frames.report, secs.report
+    assert (a.reaction_range, a.loop_range, a.walk_range, a.hit_frame) == \
+           (b.reaction_range, b.loop_range, b.walk_range, b.hit_frame)
+    assert a.reaction_range == [594, 645] and a.walk_range == [60, 240]   # at 30 fps
+    np.testing.assert_array_equal(frames.motion.rotations, secs.motion.rotations)
+
+
+@pytest.mark.parametrize("fps", [24.0, 25.0, 30.0, 60.0])
+def test_a_range_in_seconds_may_end_on_the_clips_end_at_any_rate(fps):
+    """The boxing clip lasts 30.69 s (frames 0 .. 3069 at 100 fps): a range ending at 30.69 s,
+    or less than a source frame after it (30.699), ends on the last output frame; at the
+    next frame's time (30.7) it is refused with the clip's real span."""
+    from painanim import resample
+
+    walk, box = read_clip(WALKS["cmu"]), read_clip(BOXING)
+    last = resample.resample(box, fps).num_frames - 1
+    for end in (30.69, 30.699):
+        r = pipeline.make_it_hurt(walk, box, PainSettings(fps=fps, range_unit="seconds", reaction_range=(19.5, end)))
+        assert r.report.reaction_range == [round(19.5 * fps), last]
+    with pytest.raises(ValueError, match=r"setting 'reaction_range': \[19.5, 30.7\] seconds are not a range inside "
+                                         r"the clip \(frames 0 \.\. 3069 at 100 fps, 0 \.\. 30.69 s\)"):
+        pipeline.make_it_hurt(walk, box, PainSettings(fps=fps, range_unit="seconds", reaction_range=(19.5, 30.7)))
+    with pytest.raises(ValueError, match=r"'walk_range': frames \[0, 994\] are not a range inside the clip "
+                                         r"\(frames 0 \.\. 993 at 120 fps, 0 \.\. 8.275 s\)"):
+        pipeline.make_it_hurt(walk, box, PainSettings(fps=fps, walk_range=(0, 994)))
+
+
+def test_fractions_are_seconds_not_frames():
+    with pytest.raises(ValueError, match=r"'reaction_range': in \(19.8, 21.5\), 19.8 is not a whole number; "
+                                         r"allowed: \[first, last\], whole frames"):
+        PainSettings(reaction_range=(19.8, 21.5)).validate()
+    assert PainSettings(range_unit="seconds", reaction_range=(19.8, 21.5)).validate().reaction_range == (19.8, 21.5)
+    for bad, why in (((float("nan"), 2.0), "not a finite number"), ((3.0, 2.0), "first frame is not before"),
+                     ((-1.0, 2.0), "out of range")):
+        with pytest.raises(ValueError, match=f"'loop_range'.*{why}.*allowed: \\[first, last\\], seconds"):
+            PainSettings.from_dict({"range_unit": "seconds", "loop_range": list(bad)})
+    with pytest.raises(ValueError, match="'range_unit'"):
+        PainSettings(range_unit="minutes").validate()

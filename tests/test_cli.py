@@ -183,3 +183,35 @@ def test_a_walk_given_as_the_reaction_bakes_with_the_warning(bl, tmp_path, capfd
     assert "no hit, push or fall found in the reaction clip" in err, err
     report = json.loads(rep.read_text())
     assert report["event"] is None and report["loop_material"] == "settled tail"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--reaction-range", "19.8s:21"], "--reaction-range: '19.8s:21' mixes frames and seconds"),
+    (["--loop-range", "1.5:30"], "--loop-range: '1.5:30': frames are whole numbers"),
+    (["--walk-range", "a:b"], "--walk-range: 'a:b' is not FIRST:LAST"),
+    (["--walk-range=-5:30"], "is not FIRST:LAST"),
+    (["--reaction-range", "19.8s:21.5s", "--walk-range", "10:200"], "give every range in frames or every range in"),
+    (["--reaction-range", "30s:20s"], "--reaction-range: setting 'reaction_range': (30.0, 20.0): the first frame"),
+    (["--reaction-range", "19.8s:99s"], "'reaction_range': [19.8, 99.0] seconds are not a range inside the "
+                                        "clip (frames 0 .. 920 at 30 fps, 0 .. 30.6667 s)"),
+])
+def test_bad_ranges_are_one_line_errors(bl, tmp_path, capfd, argv, message):
+    code = _cli(bl)(["bake", "--walk", str(WALK), "--reaction", str(REACTION), "--out", str(tmp_path / "o.blend")]
+                    + argv)
+    err = capfd.readouterr().err.strip().splitlines()
+    assert code == 2 and message in err[-1], err
+    assert not (tmp_path / "o.blend").exists()
+
+
+def test_ranges_in_seconds_in_the_batch(bl, tmp_path):
+    """--reaction-range in seconds names the same frames whatever the rates (the boxing
+    file, 30.69 s, imported at 24 fps: 737 frames, 30.67 s); a range to the file's end ends
+    on the clip's last frame."""
+    out, rep = tmp_path / "out.blend", tmp_path / "r.json"
+    code = _cli(bl)(["bake", "--walk", str(WALK), "--reaction", str(REACTION), "--out", str(out), "--report",
+                     str(rep), "--fps", "24", "--reaction-range", "19.5s:30.69s", "--walk-range", "1s:8s"])
+    assert code == 0
+    report = json.loads(rep.read_text())
+    assert report["settings"]["range_unit"] == "seconds" and report["settings"]["reaction_range"] == [19.5, 30.69]
+    assert report["reaction_range"] == [round(19.5 * 24), 736] and report["hit_frame"] == 468
+    assert report["walk_range"][0] == 24

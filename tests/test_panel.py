@@ -315,3 +315,36 @@ def test_frame_fields_reset_when_their_clip_changes(bl):
     assert (p.reaction_start, p.reaction_end, p.loop_start, p.loop_end) == (r0, r1, r0, r1)
     assert not (p.use_reaction_range or p.use_loop_range or p.use_reaction_event)
     assert chosen != (w0, w1, r0, r1, r0, r1)
+
+
+def test_ranges_in_seconds_show_and_set_the_same_frames(bl):
+    """Ranges In: Seconds draws each range as seconds from its clip's first key (at the
+    scene's rate); typing seconds sets the nearest frame, and the bake gets seconds that
+    name the same frames."""
+    bpy = bl.bpy
+    sidebar = bl.sub("panels.sidebar")
+    props = bl.sub("operators.props")
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    p = bpy.context.view_layer.objects.active.painanim
+    fps = bl.sub("operators.scene").scene_fps(bpy.context.scene)
+    f0 = int(round(p.reaction_action.frame_range[0]))
+    p.use_reaction_range = True
+    p.reaction_start, p.reaction_end = f0 + 400, f0 + int(round(28.0 * fps))
+    frames = props.to_pain_settings(p, fps)
+    assert frames.range_unit == "frames" and frames.reaction_range == (400, int(round(28.0 * fps)))
+    shown = _draw_all(bpy, sidebar).props()
+    assert "reaction_start" in shown and "reaction_start_seconds" not in shown
+    p.range_unit = "seconds"
+    shown = _draw_all(bpy, sidebar).props()
+    assert {"reaction_start_seconds", "reaction_end_seconds", "walk_start_seconds"} <= set(shown)
+    assert "reaction_start" not in shown
+    assert _close(p.reaction_start_seconds, 400 / fps) and _close(p.reaction_end_seconds, 28.0)
+    p.reaction_start_seconds = 19.8
+    assert p.reaction_start == f0 + round(19.8 * fps)
+    s = props.to_pain_settings(p, fps)
+    assert s.range_unit == "seconds" and _close(s.reaction_range[0], round(19.8 * fps) / fps)
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    assert p.last_bake().hit_frame == round(s.reaction_range[0] * p.last_bake().fps)
+    # and back: settings in seconds put the nearest frames in the fields
+    props.from_pain_settings(p, s, reaction_frame0=f0, fps=fps)
+    assert p.reaction_start == f0 + round(19.8 * fps) and p.range_unit == "seconds"

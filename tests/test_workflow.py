@@ -318,17 +318,19 @@ def test_panels_register_and_draw_real_properties(bl):
         setattr(ob.painanim, name, True)   # unticked, an automatic field shows "Auto (...)" instead
     sidebar = bl.sub("panels.sidebar")
     drawn = []
-    for cls in sidebar.classes:
-        assert getattr(bpy.types, cls.__name__, None) is cls, f"{cls.__name__} is not registered"
-        assert cls.bl_category == "Pain" and cls.bl_space_type == "VIEW_3D"
-        if hasattr(cls, "poll") and not cls.poll(bpy.context):
-            continue
-        layout = RecordingLayout(bpy)
-        panel = SimpleNamespace(layout=layout)
-        if hasattr(cls, "draw_settings"):
-            panel.draw_settings = MethodType(cls.draw_settings, panel)
-        cls.draw(panel, bpy.context)
-        drawn += layout.log
+    for unit in ("frames", "seconds"):   # the ranges show their frames, or their seconds
+        ob.painanim.range_unit = unit
+        for cls in sidebar.classes:
+            assert getattr(bpy.types, cls.__name__, None) is cls, f"{cls.__name__} is not registered"
+            assert cls.bl_category == "Pain" and cls.bl_space_type == "VIEW_3D"
+            if hasattr(cls, "poll") and not cls.poll(bpy.context):
+                continue
+            layout = RecordingLayout(bpy)
+            panel = SimpleNamespace(layout=layout)
+            if hasattr(cls, "draw_settings"):
+                panel.draw_settings = MethodType(cls.draw_settings, panel)
+            cls.draw(panel, bpy.context)
+            drawn += layout.log
     ops = {x[2] for x in drawn if x[0] == "operator"}
     assert {"painanim.load_samples", "painanim.import_bvh", "painanim.bake_pain", "painanim.clear_pain",
             "painanim.blend_clips", "painanim.partial_blend", "painanim.build_hurt_loop",

@@ -1,9 +1,10 @@
 """Which parts of the clips the timeline uses (docs/design.md §5, §9).
 
 :func:`choose_ranges` reads the settings' frame ranges (source frames, at each clip's own
-rate) or finds them: the stationary stretch to loop (the longest stretch where the root
-barely moves), the hit before it (:func:`detect_hit`), the walk's longest walking stretch
-and the frame it is steady from, and the walk's gait cycle.
+rate, or seconds from its first frame with ``range_unit = "seconds"``) or finds them: the
+stationary stretch to loop (the longest stretch where the root barely moves), the hit
+before it (:func:`detect_hit`), the walk's longest walking stretch and the frame it is
+steady from, and the walk's gait cycle.
 """
 
 from __future__ import annotations
@@ -74,18 +75,31 @@ def detect_hit(reaction: Motion, loop_first: int, world=None, earliest: int = 0)
     return int(lo + np.argmax(drop[lo:hi]) - lag)
 
 
-def clip_range(value, name: str, src_fps: float, fps: float, num_frames: int, src_frames: int) -> tuple:
-    """A settings range (source frames at ``src_fps`` of a clip of ``src_frames`` frames)
-    at the output rate, where the clip has ``num_frames`` frames: checked against the
-    clip's real span, then mapped to the nearest output frames (a range ending on the
-    clip's last frame ends on the last output frame, whatever the two rates)."""
-    if not 0 <= value[0] < value[1] <= src_frames - 1:
-        raise ValueError(f"setting {name!r}: frames {list(value)} are not a range inside the clip "
-                         f"(frames 0 .. {src_frames - 1} at {src_fps:g} fps)")
-    first, last = (min(to_fps(f, src_fps, fps), num_frames - 1) for f in value)
+def clip_range(value, name: str, src_fps: float, fps: float, num_frames: int, src_frames: int,
+               seconds: bool = False) -> tuple:
+    """A settings range (source frames at ``src_fps`` of a clip of ``src_frames`` frames,
+    or with ``seconds`` times from its first frame) at the output rate, where the clip
+    has ``num_frames`` frames: checked against the clip's real span, then mapped to the
+    nearest output frames (a range ending on the clip's last frame, or in seconds less
+    than a source frame after it, ends on the last output frame, whatever the two rates:
+    a clip resampled on import may end up to a frame before the file's duration).
+    Raises ValueError naming the setting and the clip's span."""
+    last_src = src_frames - 1
+    span = f"frames 0 .. {last_src} at {src_fps:g} fps, 0 .. {last_src / src_fps:.6g} s"
+    if seconds:
+        # up to the clip's end: a resampled clip's last frame may fall up to a frame before it
+        if not (0 <= value[0] < value[1] and value[1] * src_fps < last_src + 1 - 1e-6):
+            raise ValueError(f"setting {name!r}: {list(value)} seconds are not a range inside the clip ({span})")
+        src = [min(float(x) * src_fps, last_src) for x in value]
+        shown = f"{list(value)} seconds"
+    else:
+        if not 0 <= value[0] < value[1] <= last_src:
+            raise ValueError(f"setting {name!r}: frames {list(value)} are not a range inside the clip ({span})")
+        src, shown = value, f"frames {list(value)} (at {src_fps:g} fps)"
+    first, last = (min(to_fps(f, src_fps, fps), num_frames - 1) for f in src)
     if not first < last:
-        raise ValueError(f"setting {name!r}: frames {list(value)} (at {src_fps:g} fps) are less than one frame "
-                         f"apart at the output rate ({fps:g} fps)")
+        raise ValueError(f"setting {name!r}: {shown} are less than one frame apart at the output rate "
+                         f"({fps:g} fps)")
     return first, last
 
 
@@ -149,14 +163,16 @@ def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, wor
     rest_from = None
     evs = events.analyze(R, world)
     if s.reaction_range is not None:
-        r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames, src_frames)
+        r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames, src_frames,
+                                     s.range_unit == "seconds")
         earliest = r_first
         event, why = _event_within(evs, fps, r_first, r_last)
     else:
         earliest, r_last, event, why, rest_from = _event_span(R, fps, evs, s.reaction_event)
         r_first = None
     if s.loop_range is not None:
-        l_first, l_last = clip_range(s.loop_range, "loop_range", src_fps, fps, R.num_frames, src_frames)
+        l_first, l_last = clip_range(s.loop_range, "loop_range", src_fps, fps, R.num_frames, src_frames,
+                                     s.range_unit == "seconds")
         kind = "given"
     else:
         start = r_first + int(round(1.0 * fps)) if r_first is not None else (earliest or None)
@@ -196,7 +212,8 @@ def _loop_reference(R: Motion, l_first: int, l_last: int, fps: float, world, mat
 def _walk_ranges(W: Motion, s: PainSettings, src_fps: float, fps: float, src_frames: int) -> tuple:
     """``(first, last, start, cycle)`` of the walk."""
     if s.walk_range is not None:
-        w_first, w_last = clip_range(s.walk_range, "walk_range", src_fps, fps, W.num_frames, src_frames)
+        w_first, w_last = clip_range(s.walk_range, "walk_range", src_fps, fps, W.num_frames, src_frames,
+                                     s.range_unit == "seconds")
         w_start = w_first
     else:
         w_first, w_last = _walk.walking_range(W)
