@@ -7,6 +7,8 @@ metadata (:func:`draw_section`), so a new field shows up in its section by itsel
 clips, buttons and results around them are drawn here.
 """
 
+from textwrap import wrap
+
 import bpy
 
 from ..operators import rigmap
@@ -263,6 +265,10 @@ class PAINANIM_PT_bake(_SubPanel, bpy.types.Panel):
             draw_last_bake(layout, rep)
 
 
+EVENT_LINE = 34
+"""Characters of a line of text at the default sidebar width, inside a box."""
+
+
 def _length(rep, value: float) -> str:
     return f"{value * 100:.1f} cm" if rep.unit == "m" else f"{value:.3g} (clip units)"
 
@@ -284,6 +290,8 @@ def draw_last_bake(layout, rep) -> None:
         header, body = box.panel("PAINANIM_bake_events", default_closed=True)
         header.label(text=f"Reaction Events ({len(rep.events)})")
         if body is not None:
+            for line in wrap(f"Why: {rep.event_reason}" if rep.event_reason else "", EVENT_LINE):
+                body.label(text=line)
             for n, ev in enumerate(rep.events):
                 side = f", from the {ev.from_side}" if ev.from_side else ""
                 chosen = rep.event is not None and ev.peak == rep.event.peak and ev.kind == rep.event.kind

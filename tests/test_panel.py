@@ -348,3 +348,49 @@ def test_ranges_in_seconds_show_and_set_the_same_frames(bl):
     # and back: settings in seconds put the nearest frames in the fields
     props.from_pain_settings(p, s, reaction_frame0=f0, fps=fps)
     assert p.reaction_start == f0 + round(19.8 * fps) and p.range_unit == "seconds"
+
+
+def _why(labels, lines=False):
+    """The wrapped "Why: ..." lines of the events list, joined (or as they are)."""
+    first = next(i for i, t in enumerate(labels) if t.startswith("Why: "))
+    out = []
+    for t in labels[first:]:
+        if re.match(r"\d+: ", t):
+            break
+        out.append(t)
+    return out if lines else " ".join(out)
+
+
+def test_the_last_bake_lists_the_events_and_a_picked_one_is_baked(bl):
+    """The Last Bake box lists the reaction's hits, pushes and falls by number (the one
+    reacted to marked) and says why it was chosen; ticking Pick Event and giving another
+    number bakes that one, and the box then says it was picked."""
+    bpy = bl.bpy
+    sidebar = bl.sub("panels.sidebar")
+    assert bpy.ops.painanim.load_samples() == {"FINISHED"}
+    p = bpy.context.view_layer.objects.active.painanim
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    rep = p.last_bake()
+    assert len(rep.events) >= 2 and rep.event is not None
+    layout = _draw_all(bpy, sidebar)
+    labels = layout.labels()
+    assert f"Reaction Events ({len(rep.events)})" in labels
+    listed = [t for t in labels if re.match(r"\d+: (hit|push|fall) at \d+\.\d s", t)]
+    assert len(listed) == len(rep.events)
+    chosen = next(n for n, ev in enumerate(rep.events) if ev.peak == rep.event.peak and ev.kind == rep.event.kind)
+    assert _why(labels) == f"Why: {rep.event_reason}"
+    assert all(len(t) <= sidebar.EVENT_LINE for t in _why(labels, lines=True))   # wrapped to the sidebar
+    other = next(n for n, ev in enumerate(rep.events) if n != chosen and ev.kind in ("hit", "push"))
+    p.use_reaction_event, p.reaction_event = True, other
+    assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
+    picked = p.last_bake()
+    assert (picked.event.peak, picked.event.kind) == (rep.events[other].peak, rep.events[other].kind)
+    assert picked.event_reason == f"event {other} chosen in the settings"
+    labels = _draw_all(bpy, sidebar).labels()
+    assert _why(labels) == f"Why: event {other} chosen in the settings"
+    assert any(t.startswith(f"Reacts to: {picked.event.kind}") for t in labels)
+    p.reaction_event = len(rep.events)   # no such event: the bake says so and changes nothing
+    with pytest.raises(RuntimeError, match=f"'reaction_event': {len(rep.events)} is not an event of the reaction "
+                                           f"clip, which has {len(rep.events)}"):
+        bpy.ops.painanim.bake_pain()
+    assert p.last_bake().event_reason == picked.event_reason

@@ -173,3 +173,85 @@ def test_a_rest_pose_folded_along_one_axis_measures_its_standing_height():
     for path, before in ((BOXING, 173.257351), (CMU, 24.26704), (BANDAI, 183.69605),
                          ("bandai/bandai_d1_byebye_wave.bvh", 193.69605)):
         assert abs(read_clip(path).figure_height() / before - 1.0) < 0.01
+
+
+# -- reaction clips not in the shared set, each with walks on skeletons not seen before ------------
+
+# 3ds Max Biped names (spaces, which the reader joins with "_"): no rig map has them
+BIPED = {"joint_Root": "Bip01", "Hips": "Bip01 Pelvis", "Spine": "Bip01 Spine", "Chest": "Bip01 Spine1",
+         "Neck": "Bip01 Neck", "Head": "Bip01 Head"}
+for _s in "LR":
+    BIPED.update({f"Shoulder_{_s}": f"Bip01 {_s} Clavicle", f"UpperArm_{_s}": f"Bip01 {_s} UpperArm",
+                  f"LowerArm_{_s}": f"Bip01 {_s} Forearm", f"Hand_{_s}": f"Bip01 {_s} Hand",
+                  f"UpperLeg_{_s}": f"Bip01 {_s} Thigh", f"LowerLeg_{_s}": f"Bip01 {_s} Calf",
+                  f"Foot_{_s}": f"Bip01 {_s} Foot", f"Toes_{_s}": f"Bip01 {_s} Toe0"})
+
+
+def as_biped(motion, path):
+    """``motion`` (a Bandai clip) written with Biped joint names and read back."""
+    import re
+
+    bvh.write(motion, path)
+    text = path.read_text()
+    for old, new in BIPED.items():
+        text = re.sub(rf"(JOINT|ROOT) {old}\b", rf"\1 {new}", text)
+    path.write_text(text)
+    return bvh.read(path)
+
+
+@pytest.fixture(scope="module")
+def unseen(tmp_path_factory, mixamo_boxing):
+    """The reactions and walks: a 1.7-s standing hit on a Mixamo skeleton (30 fps, no still
+    frame), a get-up from lying (LaFAN1 as Mixamo writes it, a range around one get-up,
+    given in seconds), a stumble while running (LaFAN1: running at about 2 m/s into a
+    fall, 29.9-35.3 s); the CMU walk, the CMU walk on a Mixamo skeleton and a Bandai walk
+    with Biped names."""
+    tmp = tmp_path_factory.mktemp("unseen")
+    falls = read_clip(FALLS)
+    reactions = {
+        "standing_hit": (resample.resample(mixamo_boxing.frames(1960, 2131), 30.0), {}),
+        "get_up": (as_mixamo(falls, tmp / "falls.bvh"), {"range_unit": "seconds", "reaction_range": (9.3, 13.0)}),
+        "running_stumble": (falls, {"range_unit": "seconds", "reaction_range": (29.9, 35.3)}),
+    }
+    walks = {"cmu": read_clip(CMU), "cmu_mixamo": as_mixamo(read_clip(CMU), tmp / "walk.bvh"),
+             "bandai_biped": as_biped(read_clip(BANDAI), tmp / "biped.bvh")}
+    return reactions, walks, {}
+
+
+def _hand_holds_the_head(r):
+    """The palm on the impact point (computed here from the result's joints, not taken
+    from the report) on every hand_hold frame, within 1 % of the height."""
+    from painanim import anatomy, quat
+
+    rep, m = r.report, r.motion
+    p, g = m.forward_kinematics()
+    head = m.skeleton.index(rep.impact_bone)
+    hand = anatomy.arm_joints(m.skeleton, rep.hand)[2]
+    target = p[:, head] + quat.rotate(g[:, head], np.asarray(rep.impact_point)[None])
+    palm = p[:, hand] + quat.rotate(g[:, hand], anatomy.palm_point(m, rep.hand)[None])
+    _, lo, hi = r.stage("hand_hold")
+    assert hi - lo > r.motion.fps   # held for more than a second
+    gap = np.linalg.norm(palm[lo:hi + 1] - target[lo:hi + 1], axis=1)
+    assert gap.max() < 0.01 * m.figure_height(), gap.max()
+
+
+@pytest.mark.parametrize("walk", ["cmu", "cmu_mixamo", "bandai_biped"])
+@pytest.mark.parametrize("case", ["standing_hit", "get_up", "running_stumble"])
+def test_reactions_not_in_the_shared_set_with_walks_on_new_skeletons(unseen, case, walk):
+    reactions, walks, _ = unseen
+    reaction, kw = reactions[case]
+    r = pipeline.make_it_hurt(walks[walk], reaction, PainSettings(**kw))
+    _complete(r)                       # tiles, ends in the walk, bone lengths kept
+    _hand_holds_the_head(r)
+    rep = r.report
+    assert r.motion.skeleton.names == reaction.skeleton.names   # the reaction's skeleton
+    if rep.event is not None and rep.event.from_side is not None:
+        # the struck side, or the rear where this arm cannot hold that side smoothly
+        assert rep.impact_side == rep.event.from_side or (
+            rep.impact_side == "back" and "cannot hold that side" in rep.impact_side_reason)
+    else:   # no blow in the range (a get-up, a fall with no jolt before it): the paper's rear
+        assert rep.impact_side == "back" and "paper" in rep.impact_side_reason
+    if case == "standing_hit":
+        assert rep.loop_material == "settled tail" and rep.event.kind in ("hit", "push")
+    if case == "get_up":
+        assert rep.reaction_range == [round(9.3 * 30), round(13.0 * 30)]
