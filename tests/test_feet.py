@@ -129,7 +129,9 @@ def test_planted_feet_stay_planted_through_the_walk_off(walk_off_runs):
                                                                          "recovery")]
     _, first, _ = planted.stage("lower_return")
     stop = planted.stage("return")[1] + round(planted.motion.fps * 1.0)   # return_seconds: the upper body back
-    p = feet.plant_feet(blended.base_motion, src, body, planted.extras["walk"], planted.extras["reaction"], until=stop)
+    blend = stop - planted.stage("return")[1]    # the legs' blend into the walk lasts as long
+    p = feet.plant_feet(blended.base_motion, src, body, planted.extras["walk"], planted.extras["reaction"], until=stop,
+                        hold_legs=blend)
     np.testing.assert_allclose(p.motion.rotations, planted.base_motion.rotations, atol=1e-12)
     c = contacts.foot_contacts(planted.extras["walk"])
     before = _heel_slides(blended.base_motion, c, p.heel, first, stop)

@@ -95,3 +95,33 @@ def test_an_outlier_frame_inside_a_clip_is_stray():
     tr[100, clip.hips_index()] += np.array([0.0, 0.0, 1.5])     # one frame 1.5 m up
     stray = contacts.stray_frames(clip.replace(translations=tr))
     np.testing.assert_array_equal(np.nonzero(stray)[0], [100])
+
+
+# -- the LaFAN1 takes: a rest pose that is not upright ------------------------------------------
+
+LAFAN_PUSH = "lafan1/push1_subject2.bvh"
+
+
+@pytest.mark.parametrize("walk", ["bandai_tired", "bandai_exhausted"])
+def test_the_walk_off_stands_on_the_floor_of_a_lafan_push(walk):
+    """Blending the LaFAN1 stance into the walk (a root blended in a line over legs blended
+    joint by joint) sank or lifted the feet: every walk stage stands on the take's floor,
+    and no slow foot point of the walk-off sinks into it."""
+    take = space.to_blender(read_clip(LAFAN_PUSH))
+    r = pipeline.make_it_hurt(space.to_blender(read_clip(WALKS[walk])), take)
+    reaction = r.extras["reaction"]
+    used = r.extras["source_frames"][:, 2]
+    lo, hi = int(np.nanmin(used)), int(np.nanmax(used))
+    floor = _stance_floor(reaction, reaction.world_positions()[lo:hi + 1])
+    pos = r.motion.world_positions()
+    for name in ("approach", "lower_return", "return"):
+        _, a, b = r.stage(name)
+        got = _stance_floor(r.motion, pos[a:b + 1])
+        assert abs(got - floor) <= 0.015, f"{name}: floor {got:.3f} m vs the take's {floor:.3f} m"
+    sk = r.motion.skeleton
+    rm = roles.detect(sk)
+    feet = [rm.index(x, sk) for x in ("foot_l", "foot_r", "toe_l", "toe_r")]
+    _, a, b = r.stage("lower_return")
+    z = pos[a:b + 1][:, feet, 2]
+    speed = np.linalg.norm(np.gradient(pos[a:b + 1][:, feet], axis=0), axis=-1) * r.motion.fps
+    assert z[speed < 0.4].min() > floor - 0.015

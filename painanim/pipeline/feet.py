@@ -4,36 +4,47 @@ A blend mixes two clips' legs joint by joint.  Where each clip has a foot plante
 not on the same spot (the walk's stance foot and the reaction's at the hit, the last
 hurt pose and the restarting walk, two runs of the walk at a jump of its loop, two runs
 of the reaction at a loop transition), the blended foot slides from one spot to the
-other.  This pass, run on the body result before the hand IK, takes that slide out:
+other, and a root blended in a straight line over legs blended joint by joint lifts it
+off the floor or sinks it in.  This pass, run on the body result before the hand IK,
+takes that out:
 
 - *Contacts* are found on the prepared clips (:func:`painanim.contacts.foot_contacts`:
   result skeleton, output rate, so the retarget is carried) and carried to every result
   frame through its source frames (:class:`.sources.SourceFrames`): a heel or toe is
   planted in the result where it is planted in every clip frame the legs are made of
-  (in ``lower_return`` and ``return`` the legs are the walk's; the held hurt pose
-  stands).
+  (in ``lower_return`` and ``return`` the legs are the walk's, and the held hurt pose's
+  while the legs blend into the walk).  A foot that only some of those clips plant, or
+  that rests within ``LAND_HEIGHT`` of its planted height and is slow, is planted once
+  it is down: a blend into a clip that stands on a foot lands it, and a foot drifting
+  just above the floor stops instead of being dragged.
 - *Where it stays:* while a foot is planted its pivot (the ankle while the heel is down,
   else the toe joint) moves only as it moves in the sources: frame to frame, the step
   of the pivot in each source clip, turned by the heading between the result and that
-  clip, averaged over the clips.  What the result adds on top (the blend's slide) is
-  summed into an offset of the whole foot (along the ground: heights stay the blend's,
-  both clips standing on one floor); where the result is one clip as it is, the offset
-  does not change (and is zero if the stance started there).
+  clip, mixed over the clips by their share of the frame (:func:`_column_weights`).
+  What the result adds on top (the blend's slide, and its swivel of the foot about the
+  up axis) is summed into an offset of the whole foot; where the result is one clip as
+  it is, the offset does not change (and is zero if the stance started there).  Its
+  height and tilt are the sources' (both clips stand on one floor): a foot planted in
+  every clip is put at their pivot height and foot pitch, a landed one is raised to its
+  planted height if the blend sinks it.
+- *Steps:* a planted foot left more than ``STEP_REACH`` from where the blend puts it
+  steps there instead of being dragged or stretching the leg: over ``STEP_SECONDS`` it
+  is free, its offset easing to zero along an arc ``STEP_HEIGHT`` high; then it is
+  planted afresh.
 - *Continuity:* when the foot lifts, the offset eases out to zero over
-  ``EASE_SECONDS`` (a foot that lands again before that carries the rest on).
+  ``EASE_SECONDS`` (a foot that lands again before that carries the rest on); height
+  and tilt ease out after a lift and in before a landing.
 - *Where:* in ``PLANTED_STAGES`` (the walk-off: the hurt pose's feet into the restarting
   walk's, and the walk's loop jumps there) up to the frame the caller gives (the upper
   body back in the walk: from there on the result is the aligned walk, §9), the offsets
-  easing to zero over ``EASE_SECONDS`` before any other frame.  The impact blend and the
-  hurt loop's transitions are left as blended for now: there the offset would outlast
-  the blend into frames that show one reaction frame as it is.
+  easing to zero over ``EASE_SECONDS`` before any other frame.
 - *Leg IK:* on every frame with an offset, thigh and shin are turned by the two-bone
   solver (:func:`painanim.ik.two_bone_ik`) to put the ankle on the offset ankle, the
-  knee in its own plane (the pole is the knee, the hinge fixed in the thigh,
-  :func:`painanim.reach.elbow_hinge`), the reach soft-clamped below full extension
-  (``KNEE_SOFTNESS``); the foot keeps its world orientation.  Rotations only: bone
-  lengths and the root are untouched, and every frame without an offset is left exactly
-  as it was.
+  knee bending about its own hinge (fixed in the thigh, :func:`painanim.reach.elbow_hinge`)
+  towards the side that hinge gives (so a straight leg does not swivel), the reach
+  soft-clamped below full extension (``KNEE_SOFTNESS``); the foot takes the turned and
+  tilted world rotation.  Rotations only: bone lengths and the root are untouched, and
+  every frame without an offset is left exactly as it was.
 """
 
 from __future__ import annotations
@@ -50,6 +61,11 @@ from ..reach import elbow_hinge
 from .sources import SourceFrames
 
 EASE_SECONDS = 0.2      # a lifted foot's offset eases out over this time
+LAND_HEIGHT = 0.03      # m (1.7 m body): a foot that one source plants is planted this near its height
+STEP_REACH = 0.08      # m (1.7 m body): a planted foot left this far behind by a blend steps
+STEP_SECONDS = 0.3      # ... over this time
+STEP_HEIGHT = 0.04      # m: how high the foot lifts in that step
+STEEP_DEGREES = 45.0    # a foot steeper than this has no heading to keep
 KNEE_SOFTNESS = 0.03    # the legs' soft reach starts this share of full extension short of it
 WALK_LEGS_STAGES = ("lower_return", "return")   # the legs there are the walk's alone
 PLANTED_STAGES = ("lower_return", "return")   # where the blends make feet slide: the walk-off
@@ -58,8 +74,9 @@ PLANTED_STAGES = ("lower_return", "return")   # where the blends make feet slide
 @dataclass(frozen=True)
 class PlantedFeet:
     """What :func:`plant_feet` made: ``motion`` (the body with its feet planted),
-    ``heel`` and ``toe`` ``(F, 2)`` (left, right) the result's contacts, ``offset``
-    ``(F, 2, 3)`` how far each ankle was moved."""
+    ``heel`` and ``toe`` ``(F, 2)`` (left, right) the contacts it held, ``offset``
+    ``(F, 2, 3)`` how far each foot's pivot (the ankle on its heel, else the toe) was
+    moved."""
 
     motion: Motion
     heel: np.ndarray
@@ -74,6 +91,7 @@ class _Clip:
         world = motion.forward_kinematics() if world is None else world
         self.contacts = contacts.foot_contacts(motion, world)
         self.points = _pivots(world[0], self.contacts)
+        self.angles = _foot_angles(self.points, motion.up_vector)
         self.heading = anatomy.heading(motion, world=world)
         self.num_frames = motion.num_frames
 
@@ -84,40 +102,97 @@ def _pivots(pos: np.ndarray, c: contacts.FootContacts) -> np.ndarray:
     return np.stack((pos[:, c.ankles], pos[:, toes]), axis=2)
 
 
-def _columns(sources: SourceFrames, stages, walk: _Clip, reaction: _Clip) -> list:
-    """``[(clip, frames (F,) float with NaN where it does not feed the legs)]``."""
+def _columns(sources: SourceFrames, stages, walk: _Clip, reaction: _Clip, hold_legs: int = 0) -> list:
+    """``[(clip, frames (F,) float with NaN where it does not feed the legs)]``: in
+    ``WALK_LEGS_STAGES`` the reaction (the held hurt pose) feeds the legs only over the
+    first ``hold_legs`` frames of the first of them (the legs' blend into the walk)."""
     legs_walk = np.zeros(len(sources), dtype=bool)
     for name, first, last in stages:
         if name in WALK_LEGS_STAGES:
             legs_walk[first:last + 1] = True
+    held = [st[1] for st in stages if st[0] in WALK_LEGS_STAGES]
+    if held:
+        legs_walk[min(held):min(held) + max(0, int(hold_legs))] = False
     react = [np.where(legs_walk, np.nan, col) for col in (sources.reaction, sources.reaction_in)]
     return [(walk, sources.walk), (walk, sources.walk_in), (reaction, react[0]), (reaction, react[1])]
 
 
-def carried_contacts(columns: list, num_frames: int) -> tuple:
+def carried_contacts(columns: list, num_frames: int, every: bool = True) -> tuple:
     """``(heel, toe)`` ``(F, 2)`` of the result: planted where every clip frame feeding
-    the legs (``columns`` as :func:`_columns`) has it planted; nothing fed, nothing
-    planted."""
-    heel = np.ones((num_frames, 2), dtype=bool)
-    toe = np.ones((num_frames, 2), dtype=bool)
+    the legs (``columns`` as :func:`_columns`) has it planted (``every=False``: where
+    any of them has); nothing fed, nothing planted."""
+    heel = np.full((num_frames, 2), every)
+    toe = np.full((num_frames, 2), every)
     fed = np.zeros(num_frames, dtype=bool)
     for clip, frames in columns:
         ok = np.isfinite(frames)
         idx = np.clip(np.round(np.where(ok, frames, 0)).astype(np.int64), 0, clip.num_frames - 1)
-        heel &= np.where(ok[:, None], clip.contacts.heel[idx], True)
-        toe &= np.where(ok[:, None], clip.contacts.toe[idx], True)
+        for have, mask in ((heel, clip.contacts.heel), (toe, clip.contacts.toe)):
+            if every:
+                have &= np.where(ok[:, None], mask[idx], True)
+            else:
+                have |= ok[:, None] & mask[idx]
         fed |= ok
     return heel & fed[:, None], toe & fed[:, None]
 
 
-def _source_steps(columns: list, yaw: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """``(F, 2, 2, 3)``: each pivot's step into every result frame in the sources, turned
-    by the heading from the clip to the result, averaged over the clips feeding the legs.
-    A source frame following the previous result frame's (0 to 3 frames on) steps from
-    it; any other (a jump) takes the clip's own step into it."""
-    total = np.zeros((len(yaw), 2, 2, 3))
-    count = np.zeros(len(yaw))
-    for clip, frames in columns:
+def _foot_angles(points: np.ndarray, up: np.ndarray) -> tuple:
+    """``(yaw, pitch)`` ``(..., 2)`` of each foot's ankle-to-toe line (``points`` as
+    :func:`_pivots`): its heading about ``up`` and its elevation above the ground;
+    zeros where the foot has no toe joint."""
+    fwd = points[..., 1, :] - points[..., 0, :]
+    h = fwd @ up
+    ground = fwd - h[..., None] * up
+    e1 = np.eye(3)[int(np.argmin(np.abs(up)))]
+    e1 = e1 - (e1 @ up) * up
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+    length = np.linalg.norm(ground, axis=-1)
+    ok = np.linalg.norm(fwd, axis=-1) > 0
+    yaw = np.where(ok, np.arctan2(ground @ e2, ground @ e1), 0.0)
+    return yaw, np.where(ok, np.arctan2(h, length), 0.0)
+
+
+def _wrap(a):
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _column_weights(columns: list) -> np.ndarray:
+    """``(C, F)`` each column's share of a result frame: 1 where it alone feeds the legs;
+    where several do (a blend), the one whose run began last ramps in linearly across
+    the overlap and the others share the rest (the blend curves are not known here; a
+    ramp is near enough for where a foot should be)."""
+    fed = np.array([np.isfinite(frames) for _, frames in columns])
+    C, F = fed.shape
+    idx = np.arange(F)
+    began = np.array([np.maximum.accumulate(np.where(f & ~np.concatenate(([False], f[:-1])), idx, -1)) for f in fed])
+    out = fed.astype(float)
+    count = fed.sum(axis=0)
+    for a, b in zip(*runs(count > 1)):
+        k = np.arange(b - a)
+        late = np.argmax(np.where(fed[:, a:b], began[:, a:b], -2), axis=0)
+        ramp = (k + 1) / (b - a + 1)
+        others = np.maximum(count[a:b] - 1, 1)
+        share = np.where(fed[:, a:b], ((1.0 - ramp) / others)[None], 0.0)
+        share[late, k] = ramp
+        out[:, a:b] = share
+    return out
+
+
+def _source_steps(columns: list, yaw: np.ndarray, up: np.ndarray) -> tuple:
+    """What the clips feeding the legs do with each foot, averaged over them
+    (:func:`_column_weights`), per result frame: ``(steps, turns, heights, pitches)``.  ``steps`` ``(F, 2, 2, 3)`` each
+    pivot's step into the frame, turned by the heading from the clip to the result;
+    ``turns`` ``(F, 2)`` the step of each foot's heading (:func:`_foot_angles`); a
+    source frame following the previous result frame's (0 to 3 frames on) steps from
+    it, any other (a jump) takes the clip's own step into it.  ``heights`` ``(F, 2, 2)``
+    the pivots' heights along ``up`` and ``pitches`` ``(F, 2)`` each foot's elevation in
+    those source frames (NaN where no clip feeds the frame)."""
+    n = len(yaw)
+    total, turns = np.zeros((n, 2, 2, 3)), np.zeros((n, 2))
+    height, pitch = np.zeros((n, 2, 2)), np.zeros((n, 2))
+    weights = _column_weights(columns) if columns else np.zeros((0, n))
+    for (clip, frames), w in zip(columns, weights):
         ok = np.isfinite(frames)
         if not ok.any():
             continue
@@ -127,36 +202,80 @@ def _source_steps(columns: list, yaw: np.ndarray, up: np.ndarray) -> np.ndarray:
         natural = np.concatenate(([False], ok[:-1])) & (go >= 0) & (go <= 3)
         back = np.where(natural, prev, np.maximum(cur - 1, 0))
         step = clip.points[cur] - clip.points[back]
-        turn = quat.from_axis_angle(np.broadcast_to(up, (len(yaw), 3)), yaw - clip.heading[cur])
-        step = quat.rotate(turn[:, None, None], step)
-        total += np.where(ok[:, None, None, None], step, 0.0)
-        count += ok
-    return total / np.maximum(count, 1)[:, None, None, None]
+        turn = quat.from_axis_angle(np.broadcast_to(up, (n, 3)), yaw - clip.heading[cur])
+        total += w[:, None, None, None] * np.where(ok[:, None, None, None], quat.rotate(turn[:, None, None], step), 0.0)
+        f_yaw, f_pitch = clip.angles
+        flat = (np.abs(f_pitch[cur]) < np.radians(STEEP_DEGREES)) & (np.abs(f_pitch[back]) < np.radians(STEEP_DEGREES))
+        turns += w[:, None] * np.where(ok[:, None] & flat, _wrap(f_yaw[cur] - f_yaw[back]), 0.0)
+        height += w[:, None, None] * np.where(ok[:, None, None], clip.points[cur] @ up, 0.0)
+        pitch += w[:, None] * np.where(ok[:, None], f_pitch[cur], 0.0)
+    fed = weights.sum(axis=0) > 0 if len(weights) else np.zeros(n, dtype=bool)
+    return total, turns, np.where(fed[:, None, None], height, np.nan), np.where(fed[:, None], pitch, np.nan)
 
 
-def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int) -> np.ndarray:
-    """``(F, 3)`` offset of one foot: minus the excess summed over each planted run (the
-    run's first frame adds none), eased out to zero over ``ease`` frames after it."""
+def _levels(planted: np.ndarray, gap: np.ndarray, ease: int) -> np.ndarray:
+    """``(F,)`` a foot's height offset: ``gap`` (the sources' pivot height minus the
+    result's) on planted frames; on a free frame the last planted frame's value easing
+    out over ``ease`` frames plus the next planted frame's easing in over as many, so
+    the foot neither jumps at a lift nor at a landing."""
     n = len(planted)
-    out = np.zeros((n, 3))
+    idx = np.arange(n)
+    has = planted & np.isfinite(gap)
+    g = np.where(has, gap, 0.0)
+    last = np.maximum.accumulate(np.where(has, idx, -1))
+    nxt = np.minimum.accumulate(np.where(has, idx, n)[::-1])[::-1]
+    fade = lambda k: 1.0 - curves.curve("ease_in_out", k / (ease + 1))  # noqa: E731
+    before = np.where(last >= 0, g[np.maximum(last, 0)] * fade(idx - last), 0.0)
+    after = np.where(nxt < n, g[np.minimum(nxt, n - 1)] * fade(nxt - idx), 0.0)
+    return np.where(has, g, before + after)
+
+
+def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int, reach: float = np.inf, step: int = 1) -> tuple:
+    """``(offset, held, arc)`` of one foot.  ``offset`` ``(F, K)`` (``excess`` ``(F, K)``:
+    a step along the ground, a turn): minus the excess summed over each planted run (the
+    run's first frame adds none), eased out to zero over ``ease`` frames after it.  A
+    foot whose ground offset (the first three columns) grows past ``reach`` takes a step
+    instead of being dragged: over the next ``step`` frames it is free (``held`` False),
+    its offset easing to zero, and ``arc`` ``(F,)`` lifts it (0 .. 1 .. 0); then it is
+    planted afresh."""
+    n = len(planted)
+    out = np.zeros((n,) + excess.shape[1:])
+    held = np.asarray(planted, dtype=bool).copy()
+    arc = np.zeros(n)
     fade = 1.0 - curves.curve("ease_in_out", np.arange(1, ease + 1) / (ease + 1))
-    carry = np.zeros(3)
+    swing = 1.0 - curves.curve("ease_in_out", np.arange(1, step + 1) / (step + 1))
+    lift = np.sin(np.pi * np.arange(1, step + 1) / (step + 1))
+    carry = np.zeros(excess.shape[1:])
     last_end = None
     for start, stop in zip(*runs(planted)):
         if last_end is not None:
             k = start - last_end          # free frames between the runs
             m = min(k, ease)
             out[last_end:last_end + m] = carry * fade[:m, None]
-            carry = carry * fade[k - 1] if k <= ease else np.zeros(3)
-        steps = excess[start:stop].copy()
-        steps[0] = 0.0
-        out[start:stop] = carry - np.cumsum(steps, axis=0)
-        carry = out[stop - 1]
+            carry = carry * fade[k - 1] if k <= ease else np.zeros_like(carry)
+        pos = start
+        while pos < stop:
+            steps = excess[pos:stop].copy()
+            steps[0] = 0.0
+            run = carry - np.cumsum(steps, axis=0)
+            far = np.nonzero(np.linalg.norm(run[:, :3], axis=-1) > reach)[0]
+            if not len(far):
+                out[pos:stop], carry = run, run[-1]
+                break
+            t = pos + int(far[0])
+            out[pos:t] = run[:t - pos]
+            start_value = out[t - 1] if t > pos else carry
+            m = min(step, stop - t)
+            out[t:t + m] = start_value * swing[:m, None]
+            held[t:t + m] = False
+            arc[t:t + m] = lift[:m]
+            carry = start_value * swing[m - 1] if m < step else np.zeros_like(carry)
+            pos = t + m
         last_end = stop
     if last_end is not None:
         m = min(n - last_end, ease)
         out[last_end:last_end + m] = carry * fade[:m, None]
-    return out
+    return out, held, arc
 
 
 def _window(stages, num_frames: int, until, ease: int) -> np.ndarray:
@@ -197,70 +316,146 @@ def _legs(motion: Motion, c: contacts.FootContacts) -> list:
     return out
 
 
-def _solve_leg(rotations, world, parents, leg, target, idx, hinge) -> None:
+def _solve_leg(rotations, world, parents, leg, target, idx, hinge, foot) -> None:
     """Turn ``leg`` (thigh, shin, ankle) on frames ``idx`` so the ankle goes to
-    ``target`` (the foot keeps its world orientation); writes into ``rotations``."""
+    ``target`` and the foot takes the world rotation ``foot``; writes into
+    ``rotations``."""
     t, s, a = leg
     pos, rot = world
     sk_parents = parents
-    sol = two_bone_ik(pos[idx, t], pos[idx, s], pos[idx, a], target, hinge=hinge[idx], softness=KNEE_SOFTNESS)
+    # the knee's side from the hinge (fixed in the thigh), not from the knee itself: on a
+    # straight leg the knee lies on the hip-ankle line and would swivel at random
+    along = target - pos[idx, t]
+    along /= np.maximum(np.linalg.norm(along, axis=-1, keepdims=True), 1e-300)
+    pole = pos[idx, s] + np.cross(along, hinge[idx]) * np.linalg.norm(pos[idx, s] - pos[idx, t], axis=-1)[:, None]
+    sol = two_bone_ik(pos[idx, t], pos[idx, s], pos[idx, a], target, pole=pole, hinge=hinge[idx],
+                      softness=KNEE_SOFTNESS)
     pt = sk_parents[t]
     g_pt = rot[idx, pt] if pt >= 0 else quat.identity((len(idx),))
     rotations[idx, t] = quat.normalize(quat.mul(quat.conjugate(g_pt), quat.mul(sol.q_root, rot[idx, t])))
     rotations[idx, s] = quat.normalize(quat.mul(quat.conjugate(rot[idx, sk_parents[s]]),
                                                 quat.mul(sol.q_mid, rot[idx, s])))
     new_parent = quat.mul(sol.q_root, quat.mul(sol.q_mid, rot[idx, sk_parents[a]]))
-    rotations[idx, a] = quat.normalize(quat.mul(quat.conjugate(new_parent), rot[idx, a]))
+    rotations[idx, a] = quat.normalize(quat.mul(quat.conjugate(new_parent), foot))
 
 
 def plant_feet(body: Motion, sources: SourceFrames, stages, walk: Motion, reaction: Motion, *,
-               until: int = None, walk_world=None, reaction_world=None) -> PlantedFeet:
+               until: int = None, walk_world=None, reaction_world=None, hold_legs: int = 0) -> PlantedFeet:
     """``body`` (the body result) with its planted feet kept planted (module doc).
 
     ``sources``: where each frame of ``body`` comes from, in frames of ``walk`` and
     ``reaction`` (the prepared clips: ``body``'s skeleton and rate); ``stages``: the
     body stages ``(name, first, last)``: feet are planted in ``PLANTED_STAGES`` before
     frame ``until`` (None: to the end), the offsets easing to zero inside them;
-    ``*_world``: the clips' forward kinematics, if known.  Raises ValueError when the
-    skeleton has no feet by role.  Does not mutate its inputs.
+    ``*_world``: the clips' forward kinematics, if known; ``hold_legs``: how many frames
+    the held hurt pose still feeds the legs at the walk-off (:func:`_columns`).  Raises
+    ValueError when the skeleton has no feet by role.  Does not mutate its inputs.
     """
     clips = _Clip(walk, walk_world), _Clip(reaction, reaction_world)
-    columns = _columns(sources, stages, *clips)
+    columns = _columns(sources, stages, *clips, hold_legs=hold_legs)
     heel, toe = carried_contacts(columns, body.num_frames)
+    maybe = carried_contacts(columns, body.num_frames, every=False)
     ease = max(1, int(round(EASE_SECONDS * body.fps)))
     window = _window(stages, body.num_frames, until, ease)
     offset = np.zeros((body.num_frames, 2, 3))
     rotations = body.rotations.copy()
+    held = np.zeros((2, body.num_frames, 2), dtype=bool)
     for first, stop in zip(*runs(window > 0)):
         part = body.frames(first, stop)
         cols = [(clip, frames[first:stop]) for clip, frames in columns]
-        rotations[first:stop], offset[first:stop] = _plant_block(
-            part, cols, heel[first:stop], toe[first:stop], window[first:stop], clips[0].contacts, ease)
-    return PlantedFeet(body.replace(rotations=rotations), heel, toe, offset)
+        rotations[first:stop], offset[first:stop], held[0, first:stop], held[1, first:stop] = _plant_block(
+            part, cols, (heel[first:stop], toe[first:stop]), (maybe[0][first:stop], maybe[1][first:stop]),
+            window[first:stop], clips[0].contacts, ease)
+    return PlantedFeet(body.replace(rotations=rotations), held[0], held[1], offset)
 
 
-def _plant_block(part: Motion, columns, heel, toe, window, c: contacts.FootContacts, ease: int) -> tuple:
-    """``(rotations, offset)`` of a stretch ``part`` of the body inside the window
-    (:func:`plant_feet`; ``columns``, ``heel``, ``toe``, ``window`` for its frames)."""
+def _tip_heights(part: Motion, world, c: contacts.FootContacts, toe_heights: np.ndarray) -> np.ndarray:
+    """``(F, 2)`` height of each toe's tip (its End Site), else of the toe joint
+    (``toe_heights``)."""
+    out = toe_heights.copy()
+    ends = part.skeleton.end_sites
+    for side, t in enumerate(c.toes):
+        if t >= 0 and not np.isnan(ends[t]).any():
+            out[:, side] = (world[0][:, t] + quat.rotate(world[1][:, t], ends[t])) @ part.up_vector
+    return out
+
+
+def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: contacts.FootContacts,
+                ease: int) -> tuple:
+    """``(move, tilt, heel, toe)`` per frame and side of a stretch ``part`` of the body
+    (:func:`_plant_block`): ``move`` ``(F, 2, 4)`` the pivot's offset (3-D) and the
+    foot's turn about the up axis, ``tilt`` ``(F, 2)`` the pitch to add, ``heel`` and
+    ``toe`` ``(F, 2)`` the heel and the toe held planted (landings and steps included;
+    the heel, when held, is the pivot)."""
+    up, u = part.up_vector, part.up_index
+    unit = part.figure_height() / 1.7
+    f_yaw, f_pitch = _foot_angles(pts, up)
+    steps, turns, heights, pitches = _source_steps(columns, anatomy.heading(part, world=world), up)
+    excess = np.zeros(pts.shape[:3] + (4,))                    # per pivot: a step along the ground, a turn
+    excess[1:, :, :, :3] = np.diff(pts, axis=0) - steps[1:]
+    excess[..., u] = 0.0
+    # a foot's heading is only read off a foot that lies along the ground (not one on its tip)
+    flat = np.abs(f_pitch) < np.radians(STEEP_DEGREES)
+    excess[1:, :, :, 3] = np.where(flat[1:] & flat[:-1], _wrap(np.diff(f_yaw, axis=0)) - turns[1:], 0.0)[:, :, None]
+    rest = c.floor + np.where(np.isfinite(c.levels), c.levels, c.levels[:, :1])   # (2, 2) planted heights
+    z = pts[..., u]
+    low = np.stack((z[..., 0], np.minimum(z[..., 1], _tip_heights(part, world, c, z[..., 1]))), axis=-1) \
+        < rest + LAND_HEIGHT * unit
+    slow = (np.linalg.norm(np.gradient(pts, axis=0), axis=-1) * part.fps < contacts.CONTACT_SPEED * unit
+            if part.num_frames > 1 else np.ones(z.shape, dtype=bool))
+    every = np.stack(planted, axis=-1)
+    # planted in every clip: at the clips' height and tilt; landed (some clip plants it,
+    # or it rests there slowly): raised to its planted height if below it, tilted as blended
+    gaps = np.where(every, heights - z, np.maximum(rest - z, 0.0))
+    pitch_gaps = np.where(every.all(axis=-1), pitches - f_pitch, np.nan)
+    down = [every[..., k] | (low[..., k] & (maybe[k] | slow[..., k])) for k in range(2)]
+    reach, step = STEP_REACH * unit, max(1, int(round(STEP_SECONDS * part.fps)))
+    move, tilt = np.zeros((part.num_frames, 2, 4)), np.zeros((part.num_frames, 2))
+    heel, held = np.zeros((part.num_frames, 2), dtype=bool), np.zeros((part.num_frames, 2), dtype=bool)
+    for side in range(2):
+        on_heel = down[0][:, side]
+        move[:, side], held[:, side], arc = _offsets(on_heel | down[1][:, side], np.where(
+            on_heel[:, None], excess[:, side, 0], excess[:, side, 1]), ease, reach, step)
+        heel[:, side] = on_heel & held[:, side]
+        move[:, side, u] = (_levels(held[:, side], np.where(heel[:, side], gaps[:, side, 0], gaps[:, side, 1]), ease)
+                            + STEP_HEIGHT * unit * arc)
+        tilt[:, side] = _levels(held[:, side], pitch_gaps[:, side], ease)
+    return move * window[:, None, None], tilt * window[:, None], heel, held & down[1]
+
+
+def _plant_block(part: Motion, columns, planted, maybe, window, c: contacts.FootContacts, ease: int) -> tuple:
+    """``(rotations, offset, heel, toe)`` of a stretch ``part`` of the body inside the
+    window (:func:`plant_feet`; ``columns``, ``window`` for its frames; ``planted``:
+    ``(heel, toe)`` planted in every clip feeding the legs, ``maybe`` in some: there
+    the foot is planted once it is down, within ``LAND_HEIGHT`` of its planted height; a
+    blend into a clip that stands on a foot lands it instead of dragging it in).  The
+    returned contacts are the ones held (:func:`_foot_moves`)."""
     world = part.forward_kinematics()
-    yaw = anatomy.heading(part, world=world)
+    up = part.up_vector
     pts = _pivots(world[0], c)
-    excess = np.zeros_like(pts)
-    excess[1:] = np.diff(pts, axis=0)
-    excess -= _source_steps(columns, yaw, part.up_vector)
-    excess[..., part.up_index] = 0.0   # heights stay the blend's: both clips stand on one floor
-    offset = np.zeros((part.num_frames, 2, 3))
+    move, tilt, heel, toe = _foot_moves(part, world, pts, columns, planted, maybe, window, c, ease)
+    # the pivot: the ankle while the heel is held, the toe while only the toe is; a free
+    # foot keeps the last one (its offset eases out about the point it was held by)
+    frame = np.arange(part.num_frames)[:, None]
+    last = np.maximum.accumulate(np.where(heel | toe, frame, -1), axis=0)
+    on_ankle = np.where(last >= 0, np.take_along_axis(heel, np.maximum(last, 0), axis=0), True)
     rotations = part.rotations.copy()
     eps = 1e-7 * part.figure_height()
     for side, leg in enumerate(_legs(part, c)):
-        pivot = np.where(heel[:, side, None], excess[:, side, 0], excess[:, side, 1])
-        offset[:, side] = _offsets(heel[:, side] | toe[:, side], pivot, ease) * window[:, None]
-        idx = np.nonzero(np.linalg.norm(offset[:, side], axis=-1) > eps)[0]
-        if len(idx):
-            hinge = elbow_hinge(part, leg, world)
-            target = world[0][idx, leg[2]] + offset[idx, side]
-            _solve_leg(rotations, world, part.skeleton.parents, leg, target, idx, hinge)
-    return rotations, offset
+        idx = np.nonzero((np.linalg.norm(move[:, side, :3], axis=-1) > eps) | (np.abs(move[:, side, 3]) > 1e-7)
+                         | (np.abs(tilt[:, side]) > 1e-7))[0]
+        if not len(idx):
+            continue
+        pivot = np.where(on_ankle[idx, side, None], pts[idx, side, 0], pts[idx, side, 1])
+        across = np.cross(pts[idx, side, 1] - pts[idx, side, 0], up)
+        across /= np.maximum(np.linalg.norm(across, axis=-1, keepdims=True), 1e-300)
+        turn = quat.mul(quat.from_axis_angle(np.broadcast_to(up, (len(idx), 3)), move[idx, side, 3]),
+                        quat.from_axis_angle(across, tilt[idx, side]))
+        ankle = world[0][idx, leg[2]]
+        target = pivot + move[idx, side, :3] + quat.rotate(turn, ankle - pivot)
+        foot = quat.mul(turn, world[1][idx, leg[2]])
+        _solve_leg(rotations, world, part.skeleton.parents, leg, target, idx, elbow_hinge(part, leg, world), foot)
+    return rotations, move[..., :3], heel, toe
 
 
 def build(ctx, body: Motion, sources: SourceFrames, stages) -> Motion:
@@ -273,6 +468,6 @@ def build(ctx, body: Motion, sources: SourceFrames, stages) -> Motion:
     try:
         until = [st for st in stages if st[0] == "return"][0][1] + ctx.schedule.upper_blend
         return plant_feet(body, sources, stages, ctx.walk, ctx.reaction, until=until,
-                          reaction_world=ctx.reaction_world).motion
+                          reaction_world=ctx.reaction_world, hold_legs=ctx.schedule.upper_blend).motion
     except ValueError:
         return body
