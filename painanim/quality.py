@@ -19,20 +19,23 @@ and CMU units alike; speeds and accelerations are per second.  Definitions:
   limit below the floor (or below the sources' deepest).
 * **Sources**: a stage is compared with the clips that feed it (``source_frames``): for
   each clip the span of its frames the stage shows, measured the same way; the allowance
-  is the larger of the clips' figures.
+  is the larger of the clips' figures.  The source's slide is that of its stance runs cut
+  where the stage jumps (a loop transition, a walk cycle's jump), so a stance is judged on
+  the frames actually shown.
 * **Head**: a sphere of radius ``HEAD_RADIUS`` centred ``HEAD_RADIUS`` up the head bone
   (towards its child or End Site) from the head joint; **torso**: a capsule from the pelvis
   to the neck of radius ``TORSO_RADIUS``.  The reaching arm (upper arm, forearm, the hand
-  and every bone below it out to the End Sites) is sampled at ``ARM_SAMPLES`` points per
-  bone over the hand stages; clearance = distance to the surface (negative: inside).  Any
-  sample inside the head fails; inside the torso by more than ``TORSO_MARGIN`` fails.
+  and every bone below it out to the End Sites) is taken over the hand stages; head
+  clearance = the exact distance of its bone segments to the sphere's surface, torso
+  clearance that of ``ARM_SAMPLES`` points per bone to the capsule's (negative: inside).
+  Any bone inside the head fails; inside the torso by more than ``TORSO_MARGIN`` fails.
 * **Frozen**: per body group (trunk = spine, neck and head; each arm; each leg) the
   longest run of frames on which every joint's local angular speed is below
   ``FROZEN_SPEED`` while a clip feeding the frame moves that group (limit
   ``FROZEN_SECONDS``).
 * **Release**: the peak wrist speed of the reaching arm over ``hand_release`` over the
-  peak of the same wrist in the source frames feeding it (widened by ``WINDOW_FRAMES``;
-  limit ``RELEASE_LIMIT``).
+  peak of the same wrist in the source frames feeding it (one frame either side, as a
+  speed is a difference; limit ``RELEASE_LIMIT``).
 * **Boundary acceleration**: at each stage's first frame (but the first stage's), the
   largest joint acceleration over the result frames within ``WINDOW_FRAMES`` of it, over
   the largest in the source frames feeding those frames widened by as much (limit
@@ -147,15 +150,43 @@ def feet_figures(pts: np.ndarray, up: int, fps: float, u: float) -> dict:
     low = h.min(axis=1)[any_st]
     out["floor"], out["floor_lowest"] = float(np.median(low)), float(low.min())
     g = _ground(pts, up)
+    out["slide"] = _slide(g, st)
+    gs = np.where(st, _speed(g, fps), np.inf).min(axis=1)
+    out["glide"] = float(gs[any_st].mean())
+    return out
+
+
+def _slide(g: np.ndarray, st: np.ndarray) -> float:
+    """The largest horizontal extent of one stance run of one point: ``g`` ``(F, P, 3)``
+    ground positions, ``st`` ``(F, P)`` stance."""
     slide = 0.0
     for p, a, b in zip(*(x.tolist() for x in _column_runs(st))):
         q = g[a:b, p]
         if math.dist(q.min(axis=0).tolist(), q.max(axis=0).tolist()) > slide:   # the box's diagonal bounds
             slide = max(slide, _diameter(q))                                    # every distance
-    out["slide"] = slide
-    gs = np.where(st, _speed(g, fps), np.inf).min(axis=1)
-    out["glide"] = float(gs[any_st].mean())
-    return out
+    return slide
+
+
+def _played_slide(clip: Clip, frames, span: tuple, u: float) -> float:
+    """The source's own slide over the stretches of ``span`` a stage plays without a jump
+    (runs of result frames whose source frame advances by at most 1.5 frames): stance as
+    over the whole span, each stance run cut where the stage jumps."""
+    a, b = span
+    pts = clip.feet[a:b]
+    up = clip.motion.up_index
+    st = stance(pts, up, clip.motion.fps, u)
+    g = _ground(pts, up)
+    f = np.asarray(frames, dtype=float)
+    ok = np.isfinite(f)
+    cut = ~ok[1:] | ~ok[:-1] | (np.abs(np.diff(f)) > 1.5)
+    starts = np.concatenate([[0], np.flatnonzero(cut) + 1]).tolist()
+    ends = np.concatenate([np.flatnonzero(cut) + 1, [len(f)]]).tolist()
+    slide = 0.0
+    for r0, r1 in zip(starts, ends):
+        sp = clip.span(f[r0:r1])
+        if sp is not None:
+            slide = max(slide, _slide(g[sp[0] - a:sp[1] - a], st[sp[0] - a:sp[1] - a]))
+    return slide
 
 
 _DIRECTIONS = np.stack([np.cos(np.linspace(0, np.pi, 64, endpoint=False)),
@@ -311,7 +342,7 @@ def stage_figures(res: Clip, stage, sources, u: float) -> StageQuality:
         a, b = span
         sf = feet_figures(clip.feet[a:b], up, clip.motion.fps, u)
         if sf["floor"] is not None:
-            src_slide.append(sf["slide"])
+            src_slide.append(_played_slide(clip, frames[lo:hi + 1, 0], span, u))
             src_glide.append(sf["glide"])
             src_floor.append((sf["floor"], sf["floor_lowest"]))
         if name in WALK_STAGES and clip.kind == "walk":
@@ -351,12 +382,16 @@ def frozen_groups(res: Clip, sources, body_stages) -> list:
 
 def _head_axis(sk, head: int) -> np.ndarray:
     """Unit vector up the head bone in the head's frame: to its longest child, else its
-    End Site, else the rest pose's up from the pelvis to the head."""
+    End Site, else on along the neck (the head's offset from its parent: a zero-length
+    End Site, as LaFAN1's, whose rest is not upright), else the rest pose's up from the
+    pelvis to the head."""
     kids = sk.children(head)
     cand = [sk.offsets[c] for c in kids] + ([sk.end_sites[head]] if not np.isnan(sk.end_sites[head]).any() else [])
     cand = [c for c in cand if np.linalg.norm(c) > 0]
     if cand:
         v = max(cand, key=np.linalg.norm)
+    elif head > 0 and np.linalg.norm(sk.offsets[head]) > 0:
+        v = sk.offsets[head]
     else:
         rest = sk.rest_positions()
         v = rest[head] - rest[0]
@@ -364,9 +399,9 @@ def _head_axis(sk, head: int) -> np.ndarray:
     return v / n if n > 0 else np.array([0.0, 0.0, 1.0])
 
 
-def arm_samples(motion: Motion, world, side: str, frames: slice) -> np.ndarray:
-    """``(F', S, 3)`` points along the ``side`` arm's bones (upper arm, forearm, the hand
-    and everything below it to the End Sites), ``ARM_SAMPLES`` per bone."""
+def arm_segments(motion: Motion, world, side: str, frames: slice) -> tuple:
+    """``(A, B)``, each ``(F', S, 3)``: the ``side`` arm's bones (upper arm, forearm, the hand
+    and everything below it to the End Sites) as segments from ``A`` to ``B``."""
     pos = world[0][frames]
     sk = motion.skeleton
     ua, fa, hand = anatomy.arm_joints(sk, side)
@@ -377,8 +412,23 @@ def arm_samples(motion: Motion, world, side: str, frames: slice) -> np.ndarray:
             segs.append((pos[:, sk.parents[j]], pos[:, j]))
         if not np.isnan(sk.end_sites[j]).any():
             segs.append((pos[:, j], ends[:, j]))
-    t = np.linspace(0.0, 1.0, ARM_SAMPLES)[None, :, None]
-    return np.concatenate([a[:, None] + t * (b - a)[:, None] for a, b in segs], axis=1)
+    return np.stack([a for a, _ in segs], axis=1), np.stack([b for _, b in segs], axis=1)
+
+
+def arm_samples(motion: Motion, world, side: str, frames: slice) -> np.ndarray:
+    """``(F', S, 3)`` points along :func:`arm_segments`, ``ARM_SAMPLES`` per bone."""
+    a, b = arm_segments(motion, world, side, frames)
+    t = np.linspace(0.0, 1.0, ARM_SAMPLES)[None, None, :, None]
+    pts = a[:, :, None] + t * (b - a)[:, :, None]
+    return pts.reshape(len(a), -1, 3)
+
+
+def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``(F', S)`` exact distance from points ``c`` ``(F', 3)`` to segments ``a``-``b`` ``(F', S, 3)``."""
+    ab = b - a
+    ac = c[:, None] - a
+    t = np.clip(np.sum(ac * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(ac - t[..., None] * ab, axis=-1)
 
 
 def clearances(res: Clip, side: str, frames: slice, u: float) -> tuple:
@@ -396,7 +446,7 @@ def clearances(res: Clip, side: str, frames: slice, u: float) -> tuple:
     from . import quat
 
     centre = pos[:, head] + HEAD_RADIUS * u * quat.rotate(rot[:, head], _head_axis(sk, head))
-    head_c = (np.linalg.norm(pts - centre[:, None], axis=-1) - HEAD_RADIUS * u).min(axis=1)
+    head_c = (_segment_distance(*arm_segments(m, res.world, side, frames), centre) - HEAD_RADIUS * u).min(axis=1)
     a, b = pos[:, m.hips_index()], pos[:, neck]
     ab = b - a
     along = np.sum((pts - a[:, None]) * ab[:, None], axis=-1)
@@ -410,8 +460,7 @@ def release_figures(res: Clip, sources, side: str, stage) -> tuple:
     wrist = anatomy.arm_joints(res.motion.skeleton, side)[2]
     lo, hi = int(stage[1]), int(stage[2])
     peak = float(_speed(res.pos[:, wrist], res.motion.fps)[lo:hi + 1].max())
-    win = window_frames(res.motion.fps)
-    ref = max((_near(_speed(c.pos[:, wrist], c.motion.fps), fr[lo:hi + 1], win) for c, fr in sources), default=0.0)
+    ref = max((_near(_speed(c.pos[:, wrist], c.motion.fps), fr[lo:hi + 1], 1) for c, fr in sources), default=0.0)
     return peak, ref
 
 

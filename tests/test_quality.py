@@ -64,7 +64,8 @@ def test_an_arm_through_the_head_has_negative_clearance(result):
     head = roles.detect(sk).index("head", sk)
     pos, rot = clip.world
     centre = pos[:, head] + Q.HEAD_RADIUS * u * quat.rotate(rot[:, head], Q._head_axis(sk, head))
-    # The figure against a dense resampling of the same bones.
+    # The exact segment distance against a dense resampling of the same bones (an upper
+    # bound on it, within a hundredth of a bone length).
     f = result.stage("hand_hold")[1] + 40
     h, _ = Q.clearances(clip, "right", slice(f, f + 1), u)
     dense = Q.ARM_SAMPLES
@@ -73,8 +74,8 @@ def test_an_arm_through_the_head_has_negative_clearance(result):
         pts = Q.arm_samples(m, clip.world, "right", slice(f, f + 1))
     finally:
         Q.ARM_SAMPLES = dense
-    exact = (np.linalg.norm(pts[0] - centre[f], axis=-1) - Q.HEAD_RADIUS * u).min()
-    assert exact <= h[0] <= exact + 0.02 * u
+    sampled = (np.linalg.norm(pts[0] - centre[f], axis=-1) - Q.HEAD_RADIUS * u).min()
+    assert sampled - 0.003 * u <= h[0] <= sampled + 1e-12
     # The wrist put on the head sphere's centre: a whole radius inside.
     wrist = anatomy.arm_joints(sk, "right")[2]
     moved = pos.copy()
