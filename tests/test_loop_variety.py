@@ -15,13 +15,15 @@ import numpy as np
 import pytest
 from clips import read_clip
 
-from painanim import motiongraph, pipeline, resample
+from painanim import motiongraph, pipeline, quality, resample
 from painanim.motiongraph import variation
+from painanim.pipeline import hurt_loop
 from painanim.settings import PainSettings
 
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
 CMU = "cmu/cmu_131_01_start_walk_stop.bvh"
 PUSH = "lafan1/push1_subject2.bvh"
+FALL = "lafan1/fallAndGetUp3_subject1.bvh"
 
 
 def _loop(res, motion=None):
@@ -41,22 +43,77 @@ def test_the_measure_finds_a_replayed_window_at_any_offset():
     assert motiongraph.motion_repeats(twice, tolerance=1e-4).windows == 6
 
 
-@pytest.mark.parametrize("reaction, seconds", [(BOXING, 10.0), (BOXING, 20.0), (PUSH, 20.0)])
-def test_a_long_loop_varied_shows_no_window_twice(reaction, seconds):
-    """The graph's walk over a short stretch repeats; varied (timing and trunk), it does not."""
+def _walk_unvaried(res):
+    """The hurt loop's graph walk as synthesized, before the variation."""
+    rep = res.extras["loop_report"]
+    return motiongraph.blend_transitions(res.extras["reaction"], rep.frames, rep.blend_frames)
+
+
+@pytest.mark.parametrize("reaction, seconds", [(BOXING, 10.0), (BOXING, 20.0), (PUSH, 20.0), (FALL, 20.0)])
+def test_a_long_loop_shows_no_window_twice(reaction, seconds):
+    """The graph's walk over a short stretch repeats; the hurt loop make_it_hurt gives
+    (varied: timing and trunk) shows no 0.5-s window twice, by the report's figure and
+    measured again on the loop of the result."""
     res = pipeline.make_it_hurt(read_clip(CMU), read_clip(reaction), PainSettings(stationary_seconds=seconds))
-    loop = _loop(res, res.base_motion)
-    assert loop.num_frames == round(seconds * 30)
-    assert motiongraph.motion_repeats(loop).windows > 20
-    for seed in (0, 1):
-        varied, _ = motiongraph.vary(loop, seed)
-        rep = motiongraph.motion_repeats(varied)
-        assert rep.windows == 0, (seed, rep.windows, rep.pairs[:5])
+    _, a, b = res.stage("hurt_loop")
+    assert b - a + 1 == round(seconds * 30)
+    assert motiongraph.motion_repeats(_walk_unvaried(res)).windows > 20
+    assert res.report.quality.loop_repeats == 0
+    final = quality.Clip(res.motion)
+    assert quality.loop_repeats(final, a, b, res.report.quality.unit_scale) == (0, None)
+
+
+@pytest.mark.parametrize("reaction", [BOXING, PUSH])
+def test_different_seeds_give_different_loops(reaction):
+    """Seeds 1, 2 and 6 (once the same default loop) give three different hurt loops,
+    each the same again for the same seed; all three have the loop's length and start
+    on its reference frame."""
+    walk, R = read_clip(CMU), read_clip(reaction)
+    runs = {seed: pipeline.make_it_hurt(walk, R, PainSettings(seed=seed)) for seed in (1, 2, 6)}
+    loops = {}
+    for seed, res in runs.items():
+        _, a, b = res.stage("hurt_loop")
+        loops[seed] = res.base_motion.world_positions()[a:b + 1]
+        assert res.loop_frames[0] == res.report.loop_reference_frame
+    u = runs[1].report.quality.unit_scale
+    for i, j in ((1, 2), (1, 6), (2, 6)):
+        assert loops[i].shape == loops[j].shape
+        assert np.abs(loops[i] - loops[j]).max() > 0.01 * u, (i, j)      # 1 cm for a 1.7 m body
+    again = pipeline.make_it_hurt(walk, R, PainSettings(seed=6))
+    np.testing.assert_array_equal(again.motion.rotations, runs[6].motion.rotations)
+
+
+def test_transitions_play_at_their_own_speed():
+    """Around each transition of the loop (0.25 s before it to 0.25 s after its blend)
+    the varied loop plays one source frame per frame, so its blend is the one the
+    synthesis made; elsewhere the timing does vary."""
+    res = pipeline.make_it_hurt(read_clip(CMU), read_clip(PUSH), PainSettings(stationary_seconds=20.0))
+    frames = np.asarray(res.loop_frames)
+    blend = res.extras["loop_report"].blend_frames
+    k_all = hurt_loop.jumps(frames)
+    assert len(k_all) >= 10
+    step = np.diff(frames)
+    for k in k_all:
+        near = np.arange(k + 1, min(len(frames), k + blend)) - 1
+        near = near[~np.isin(near + 1, k_all)]
+        assert np.all(step[near] == 1), k
+    assert np.any(step == 0) or np.any(step == 2)        # a slower or a quicker stretch
+
+
+def test_steady_weights_hold_the_timing():
+    rng = np.random.default_rng(3)
+    steady = variation.steady_weights(300, 30.0, [100, 200], 8, 11)
+    assert np.all(steady[92:112] == 0.0) and np.all(steady[192:212] == 0.0) and steady[150] == 1.0
+    pos = variation.time_warp(300, 30.0, rng, steady=steady)
+    speed = np.diff(pos)
+    np.testing.assert_allclose(speed[92:111], 1.0, atol=1e-12)
+    np.testing.assert_allclose(speed[192:211], 1.0, atol=1e-12)
+    assert pos[0] == 0.0 and pos[-1] == 299.0 and np.ptp(speed) > 0.02
 
 
 def test_different_seeds_give_different_variations():
     res = pipeline.make_it_hurt(read_clip(CMU), read_clip(BOXING), PainSettings())
-    loop = _loop(res, res.base_motion)
+    loop = _walk_unvaried(res)
     loops = [motiongraph.vary(loop, s)[0].world_positions() for s in range(1, 9)]
     for i in range(len(loops)):
         for j in range(i):

@@ -18,6 +18,7 @@ import pytest
 from clips import read_clip as _read
 
 from painanim import anatomy, blend, pipeline, reach, resample, retarget, space
+from painanim.motiongraph import variation
 from painanim.settings import PainSettings
 
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
@@ -105,14 +106,42 @@ def _match_source(run, frames, candidates, joints):
     return np.where(d[np.arange(len(frames)), best] < 1e-9, np.asarray(candidates)[best], -1)
 
 
+def _varied_joints(run):
+    """The joints the hurt loop's variation rocks (the trunk: motiongraph.variation.TRUNK)."""
+    sk = run.result.motion.skeleton
+    roles = anatomy.detect_roles(sk)
+    return {j for r in variation.TRUNK if (j := anatomy.role_index(sk, r, roles)) is not None}
+
+
 def _loop_source_frames(run):
-    """The hurt loop's source frames read off the motion: natural frames play a reaction
-    frame exactly (every joint but the root and the reaching arm); -1 inside blends."""
+    """The hurt loop's source frames read off the motion: natural frames whose timing is
+    not varied play a reaction frame exactly (every joint but the root, the reaching arm
+    and the trunk the variation rocks); -1 inside blends and between two frames."""
     _, first, last = run.stage("hurt_loop")
     sk = run.result.motion.skeleton
-    joints = [j for j in range(1, len(sk)) if j not in _arm_joints(run)]
+    joints = [j for j in range(1, len(sk)) if j not in _arm_joints(run) and j not in _varied_joints(run)]
     lo, hi = run.result.report.loop_range
     return _match_source(run, np.arange(first, last + 1), np.arange(lo, hi + 1), joints)
+
+
+def _loop_played(run):
+    """``(n,)`` float: the hurt loop's source position read off the motion: the reaction
+    frame it plays exactly (:func:`_loop_source_frames`), or, where its timing is varied,
+    the position between two reaction frames it plays (the sources' record, checked
+    against the source sampled there on the same joints); -1 inside blends."""
+    _, first, last = run.stage("hurt_loop")
+    seen = _loop_source_frames(run).astype(float)
+    src = run.result.extras["source_frames"][first:last + 1]
+    pos = src[:, pipeline.REACTION_A]
+    tween = np.nonzero((seen < 0) & np.isnan(src[:, pipeline.REACTION_B]) & (pos != np.round(pos)))[0]
+    if len(tween):
+        sk = run.result.motion.skeleton
+        joints = [j for j in range(1, len(sk)) if j not in _arm_joints(run) and j not in _varied_joints(run)]
+        q = run.result.motion.rotations[first + tween][:, joints]
+        p = resample.sample(run.R, pos[tween]).rotations[:, joints]
+        ok = np.abs(np.abs(np.sum(q * p, -1)) - 1.0).max(axis=1) < 1e-9
+        seen[tween[ok]] = pos[tween[ok]]
+    return seen
 
 
 def _blend_length(run, name):
@@ -211,13 +240,21 @@ def test_source_frames_are_what_the_motion_shows(runs, key):
     sk = r.motion.skeleton
     joints = [j for j in range(1, len(sk)) if j not in _arm_joints(run)]
     q = r.motion.rotations[:, joints]
+    # The hurt loop's variation rocks the trunk (by at most SWAY_DEGREES in all): there
+    # the other joints are checked exactly and the trunk within that.
+    _, lo, hi = run.stage("hurt_loop")
+    rocked = np.zeros((len(src), len(joints)), dtype=bool)
+    rocked[lo:hi + 1] = np.isin(joints, list(_varied_joints(run)))
     checked = {"walk": 0, "reaction": 0}
     for clip, col, other, motion in (("walk", 0, 2, run.W), ("reaction", 2, 0, run.R)):
         f = src[:, col]
         only = np.isfinite(f) & np.isnan(src[:, col + 1]) & np.isnan(src[:, other]) & (f == np.round(f))
         idx = np.nonzero(only)[0]
-        d = np.abs(np.abs(np.sum(q[idx] * motion.rotations[f[idx].astype(int)][:, joints], -1)) - 1.0)
+        dot = np.clip(np.abs(np.sum(q[idx] * motion.rotations[f[idx].astype(int)][:, joints], -1)), 0.0, 1.0)
+        d = np.where(rocked[idx], 0.0, 1.0 - dot)
         assert d.max() < 1e-9, (clip, idx[np.argmax(d.max(1))])
+        turn = np.degrees(2.0 * np.arccos(dot))[rocked[idx]]
+        assert turn.max(initial=0.0) <= variation.SWAY_DEGREES + 1e-6
         checked[clip] = len(idx)
     # Most frames are plain source frames (the rest are blends).
     assert checked["walk"] > 0.15 * len(src) and checked["reaction"] > 0.4 * len(src)
@@ -299,15 +336,20 @@ def test_palm_on_the_target_while_held(runs, key):
 def test_hurt_loop_is_the_loop_and_not_a_plain_repetition(runs, key):
     run = runs[key]
     r = run.result
+    played = _loop_played(run)
+    # Blends (0.2 s a transition, and the frame before one when the varied timing falls
+    # between its two sides) aside, the loop plays its source frames.
+    assert (played >= 0).mean() > 0.5
     seen = _loop_source_frames(run)
     natural = seen >= 0
-    assert natural.mean() > 0.6
     # A transition's first frame still shows where the old run was going (REACTION_B),
     # then the blend fades into the new run.
     _, first, last = run.stage("hurt_loop")
     cont = r.extras["source_frames"][first:last + 1, pipeline.REACTION_B]
     plain = natural & np.isnan(cont)
     np.testing.assert_array_equal(seen[plain], np.asarray(r.loop_frames)[plain])
+    out_of_blends = (played >= 0) & np.isnan(cont)
+    np.testing.assert_array_equal(np.round(played[out_of_blends]), np.asarray(r.loop_frames)[out_of_blends])
     starts = natural & np.isfinite(cont)
     assert np.all((seen[starts] == np.asarray(r.loop_frames)[starts]) | (seen[starts] == cont[starts]))
     lf = np.asarray(r.loop_frames)
@@ -354,11 +396,11 @@ def test_lower_body_follows_the_loop_until_theta_lower(runs, key):
     sk = r.motion.skeleton
     lower = [j for j in range(1, len(sk)) if blend.region_weights(sk, "lower")[j] == 1.0]
     _, first, last = run.stage("hurt_loop")
-    lf = np.asarray(r.loop_frames)
-    seen = _loop_source_frames(run)
-    nat = np.nonzero((seen >= 0) & np.isnan(r.extras["source_frames"][first:last + 1, pipeline.REACTION_B]))[0]
-    assert len(nat) > 0.6 * (last - first + 1)
-    d = np.abs(np.abs(np.sum(r.motion.rotations[first + nat][:, lower] * run.R.rotations[lf[nat]][:, lower], -1)) - 1)
+    played = _loop_played(run)
+    nat = np.nonzero((played >= 0) & np.isnan(r.extras["source_frames"][first:last + 1, pipeline.REACTION_B]))[0]
+    assert len(nat) > 0.5 * (last - first + 1)
+    shown = resample.sample(run.R, played[nat]).rotations[:, lower]
+    d = np.abs(np.abs(np.sum(r.motion.rotations[first + nat][:, lower] * shown, -1)) - 1)
     assert d.max() < 1e-9
     # No walk anywhere in the body from the end of the impact blend to the lower return.
     src = r.extras["source_frames"]

@@ -88,7 +88,7 @@ def _fade(m: np.ndarray, length: int) -> np.ndarray:
 
 
 def blend_transitions(motion: Motion, frames, blend_frames: int, *,
-                      root_settle_frames: int = None) -> Motion:
+                      root_settle_frames: int = None, world=None) -> Motion:
     """The source ``frames`` played in order, with every jump blended so it does not pop.
 
     At each jump the pose the old run would have shown next (its natural successor) is
@@ -98,15 +98,15 @@ def blend_transitions(motion: Motion, frames, blend_frames: int, *,
     translations.  The root-motion joint's ground-plane position is carried on
     continuously at the jump and eased back onto the source over
     ``root_settle_frames`` (default 1 s), so a stationary figure neither jumps nor
-    drifts away over a long loop; its height follows the clip.  Does not mutate
-    ``motion``.
+    drifts away over a long loop; its height follows the clip.  ``world`` may pass
+    ``motion.forward_kinematics()``.  Does not mutate ``motion``.
     """
     frames = np.asarray(frames, dtype=np.int64)
     if root_settle_frames is None:
         root_settle_frames = max(1, int(round(ROOT_SETTLE_SECONDS * motion.fps)))
     b = max(1, int(blend_frames))
     settle = max(1, int(root_settle_frames))
-    src_root = motion.root_positions()[:, list(motion.ground_axes)]
+    src_root = motion.root_positions(world)[:, list(motion.ground_axes)]
     rot = motion.rotations[frames].copy()
     tr = motion.translations[frames].copy()
     jumps = np.nonzero(frames[1:] != frames[:-1] + 1)[0] + 1
@@ -275,7 +275,7 @@ def synthesize_loop(motion: Motion, num_frames: int, first: int = None, last: in
 
     t = time.perf_counter()
     settle = max(1, int(round(root_settle_seconds * motion.fps)))
-    out = blend_transitions(motion, frames, blend_frames, root_settle_frames=settle)
+    out = blend_transitions(motion, frames, blend_frames, root_settle_frames=settle, world=world)
     out.name = f"{motion.name} hurt loop" if motion.name else "hurt loop"
     seconds["blend"] = time.perf_counter() - t
 

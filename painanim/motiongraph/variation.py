@@ -9,10 +9,11 @@ stages around it are untouched:
 * **timing** (:func:`time_warp`): the playback speed wanders between ``1 - warp`` and
   ``1 + warp`` (default 0.9-1.1x) along a smooth random curve (three slow sines of random
   rate and phase), its mean kept at 1 so the loop keeps its length and ends on its own
-  last frame;
+  last frame; it can be held at 1 around given frames (:func:`steady_weights`: a
+  transition and its blend play at the speed they were made at);
 * **sway** (:func:`sway_rotations`): the trunk (spine, chest, neck, head) leans and
   turns slowly about the body's left, forward and up axes, each a sum of three
-  slow sines (``SWAY_HZ``) of random rate and phase, up to ``sway_degrees`` (12°) in
+  slow sines (``SWAY_HZ``) of random rate and phase, up to ``sway_degrees`` (6°) in
   all, the way a hurt person shifts and rocks; the same source frames shown twice carry
   different lean.
 
@@ -28,9 +29,10 @@ from ..motion import Motion
 
 WARP = 0.1                   # playback speed 0.9-1.1x
 WARP_HZ = (0.09, 0.4)        # the speed curve's sines: rates drawn in this range (Hz)
-SWAY_DEGREES = 12.0          # the trunk's largest added lean/turn (all trunk joints together)
-SWAY_HZ = (0.15, 0.6)        # its sines' rates drawn in this range (Hz)
+SWAY_DEGREES = 6.0            # the trunk's largest added lean/turn (all trunk joints together)
+SWAY_HZ = (0.15, 0.45)        # its sines' rates drawn in this range (Hz)
 FADE_SECONDS = 0.5           # both layers fade in after the first frame and out before the last
+STEADY_EASE_SECONDS = 0.1    # the timing eases back from a steady stretch over this
 TRUNK = ("spine_lower", "spine_mid", "chest", "neck", "head")
 
 
@@ -52,19 +54,53 @@ def _wander(rng, n: int, fps: float, hz: tuple, dims: int = 1) -> np.ndarray:
     return (amp * np.sin(2.0 * np.pi * rate * t + phase)).sum(axis=-1) / amp.sum(axis=-1)
 
 
-def time_warp(n: int, fps: float, rng, warp: float = WARP) -> np.ndarray:
+def steady_weights(n: int, fps: float, frames, before: int, after: int) -> np.ndarray:
+    """``(n,)`` in [0, 1]: 0 from ``before`` frames before each of ``frames`` to ``after``
+    frames after it (a transition and its blend, played at the source's own speed),
+    easing back to 1 over ``STEADY_EASE_SECONDS`` on either side."""
+    hold = np.zeros(n, dtype=bool)
+    for k in np.asarray(frames, dtype=np.int64):
+        hold[max(0, k - before):min(n, k + after + 1)] = True
+    if not hold.any():
+        return np.ones(n)
+    k = max(1, int(round(STEADY_EASE_SECONDS * fps)))
+    x = np.clip(_distance_to(hold) / k, 0.0, 1.0)
+    return 0.5 * (1.0 - np.cos(np.pi * x))
+
+
+def _distance_to(mask: np.ndarray) -> np.ndarray:
+    """``(n,)``: frames from each frame to the nearest True of ``mask`` (one has to be)."""
+    idx = np.flatnonzero(mask)
+    i = np.arange(len(mask))
+    pos = np.clip(np.searchsorted(idx, i), 0, len(idx) - 1)
+    lo = idx[np.maximum(pos - 1, 0)]
+    return np.minimum(np.abs(i - lo), np.abs(i - idx[pos]))
+
+
+def time_warp(n: int, fps: float, rng, warp: float = WARP, steady=None) -> np.ndarray:
     """``(n,)`` increasing frame positions from 0 to ``n - 1``: the playback speed
-    ``1 + warp * wander``, faded to exactly 1 near both ends, its mean over the loop 1."""
+    ``1 + warp * wander``, faded to exactly 1 near both ends and where ``steady``
+    (``(n,)`` weights in [0, 1], :func:`steady_weights`) is 0, its mean 1 over each
+    stretch between such frames, so they play on whole frames (and the loop keeps its
+    length)."""
     if n < 3 or warp <= 0.0:
         return np.arange(n, dtype=float)
-    fade = _fade(n, fps)
+    fade = _fade(n, fps) if steady is None else _fade(n, fps) * np.asarray(steady, dtype=float)
     x = warp * _wander(rng, n, fps, WARP_HZ)[:, 0]
-    d = fade * x
-    w = fade[:-1]
-    d = d[:-1] - fade[:-1] * (d[:-1].sum() / w.sum()) if w.sum() > 0 else np.zeros(n - 1)
+    w = fade[:-1]                       # the weight of the step from frame i to i + 1
+    d = w * x[:-1]
+    for a, b in _stretches(w > 0):
+        d[a:b] -= w[a:b] * (d[a:b].sum() / w[a:b].sum())
     pos = np.concatenate(([0.0], np.arange(1, n) + np.cumsum(d)))
     pos[-1] = n - 1
     return np.clip(pos, 0.0, n - 1)
+
+
+def _stretches(mask: np.ndarray) -> list:
+    """``(start, stop)`` of each run of True in ``mask``."""
+    m = np.concatenate(([False], mask, [False]))
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[::2], edges[1::2]))
 
 
 def sway_rotations(motion: Motion, rng, degrees: float = SWAY_DEGREES, world=None) -> np.ndarray:
@@ -94,15 +130,16 @@ def sway_rotations(motion: Motion, rng, degrees: float = SWAY_DEGREES, world=Non
     return out
 
 
-def vary(motion: Motion, seed, *, warp: float = WARP, sway_degrees: float = SWAY_DEGREES) -> tuple:
+def vary(motion: Motion, seed, *, warp: float = WARP, sway_degrees: float = SWAY_DEGREES, steady=None) -> tuple:
     """``(varied Motion, positions (n,))``: ``motion`` (a synthesized loop) played at the
-    frame positions of :func:`time_warp` with :func:`sway_rotations` on its trunk; the
-    first and last frames are the input's own.  ``seed`` goes to
-    ``numpy.random.default_rng`` (the same seed gives the same variation).  Does not
-    mutate ``motion``."""
+    frame positions of :func:`time_warp` with :func:`sway_rotations` on its trunk; where
+    ``steady`` (``(n,)`` weights, :func:`steady_weights`) is 0 the loop plays at its own
+    speed, so a transition's blend plays as long as it was made.  The first and last
+    frames are the input's own.  ``seed`` goes to ``numpy.random.default_rng`` (the same
+    seed gives the same variation).  Does not mutate ``motion``."""
     rng = np.random.default_rng(seed)
     n = motion.num_frames
-    pos = time_warp(n, motion.fps, rng, warp)
+    pos = time_warp(n, motion.fps, rng, warp, steady)
     warped = resample.sample(motion, pos) if n > 2 else motion.copy()
     turns = sway_rotations(warped, rng, sway_degrees)
     rot = quat.normalize(quat.mul(turns, warped.rotations))

@@ -4,17 +4,22 @@ the pain is above ``theta_lower`` (docs/design.md §5, §9).
 The loop starts on the reaction frame after the impact stage's last one (its reference
 posture); its random walk aims at the last frame of its motion graph (the latest posture
 it can reach, so the recovery replays as little of the stationary stretch as the graph
-allows) and ends on a natural run.  Nothing assumes the loop is standing.
+allows) and ends on a natural run.  The walk is then varied (:func:`motiongraph.vary`:
+timing 0.9-1.1x and a slow rocking of the trunk, seeded by ``settings.seed``, faded out
+at both ends), so a long loop over a short stretch shows no window twice; its first and
+last frames, and so its joins, are the walk's own.  Nothing assumes the loop is standing.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from .. import motiongraph
+from .. import motiongraph, quality
 from ..motion import Motion
+from ..motiongraph import variation
 from ..settings import PainSettings
 from .context import Context, StagePart
 from .impact import Impact
@@ -22,12 +27,13 @@ from .sources import SourceFrames
 
 GROW_STEPS = 4         # a graph without a cycle: its threshold doubles at most this many times
 TAIL_TABU_SHARE = 0.45  # a settled tail's tabu window: at most this share of its length
+VARY_TRIES = 6          # random streams of the variation tried until one shows no window twice
 
 
 @dataclass(frozen=True)
 class HurtLoop:
     part: StagePart
-    frames: np.ndarray     # (n,) int: the reaction frame of every loop frame
+    frames: np.ndarray     # (n,) int: the reaction frame every loop frame shows (nearest, once varied)
     report: object         # motiongraph.LoopReport
     exit_frame: int        # the last source frame of the loop's motion graph
     graph: object          # motiongraph.LoopGraph (positions of every frame, d_threshold)
@@ -60,11 +66,12 @@ def _graphs(R_al: Motion, first: int, last: int, s: PainSettings, material: str)
     its frames are material.  Raises ValueError naming ``loop_range`` when the frames
     cannot be looped at all."""
     speed = np.inf if material == "settled tail" else None
+    world = R_al.forward_kinematics()     # once for every attempt
     error = "the motion graph has no cycle"
     for delta, threshold, tabu, note in _attempts(R_al, first, last, s, material):
         try:
             graph = motiongraph.loop_graph(R_al, first, last, delta, threshold, speed_threshold=speed,
-                                           tabu_seconds=tabu)
+                                           tabu_seconds=tabu, world=world)
         except ValueError as exc:
             if "no cycle" not in str(exc):
                 raise ValueError(f"setting 'loop_range': frames {first}..{last} (at {R_al.fps:g} fps) cannot be "
@@ -76,16 +83,71 @@ def _graphs(R_al: Motion, first: int, last: int, s: PainSettings, material: str)
                      f"{error}")
 
 
+def jumps(frames) -> np.ndarray:
+    """Loop frames ``k`` that follow a transition: the step from frame ``k - 1`` is not a
+    natural one (a varied loop plays at 0.9-1.1x, so its natural steps are 0, 1 or 2
+    source frames; a transition skips ahead at least ``motiongraph.MIN_GAP_SECONDS``)."""
+    step = np.diff(np.asarray(frames, dtype=np.int64))
+    return np.nonzero((step < 0) | (step > NATURAL_STEP))[0] + 1
+
+
+NATURAL_STEP = 2        # the longest natural step of a varied loop, in source frames
+
+
 def _transition_sources(frames: np.ndarray, blend: int) -> SourceFrames:
     """Sources of the loop's frames: inside a transition's blend the pose mixes the old
     run's continuation in."""
     n = len(frames)
     sources = SourceFrames.empty(n)
     sources.reaction[:] = frames
-    for j in np.nonzero(frames[1:] != frames[:-1] + 1)[0] + 1:
+    for j in jumps(frames):
         m = np.arange(j, min(j + blend, n))
         sources.reaction_in[m] = frames[j - 1] + 1 + (m - j)
     return sources
+
+
+class _Measured(NamedTuple):
+    """What :func:`painanim.quality.loop_repeats` reads of a clip."""
+
+    motion: Motion
+    world: tuple
+    pos: np.ndarray
+
+
+def _vary(loop: Motion, frames: np.ndarray, seed: int, blend: int) -> tuple:
+    """``(varied loop, (shown, other))`` (:func:`_shown`): :func:`motiongraph.vary`
+    of the walk ``loop`` (source ``frames``), its timing steady on whole frames from the
+    frame before each transition to the end of its blend (so the jump plays as it was
+    blended), on the
+    first of ``VARY_TRIES`` random streams of ``seed`` whose loop shows no window twice
+    (:func:`painanim.quality.loop_repeats`), else the one with the fewest.  Does not
+    mutate its inputs."""
+    n, fps = loop.num_frames, loop.fps
+    steady = variation.steady_weights(n, fps, jumps(frames), 1, blend)
+    u = loop.figure_height() / motiongraph.repeat.REFERENCE_HEIGHT_M
+    best = None
+    for stream in range(1, VARY_TRIES + 1):
+        varied, at = motiongraph.vary(loop, (seed, stream), steady=steady)
+        world = varied.forward_kinematics()
+        repeats = quality.loop_repeats(_Measured(varied, world, world[0]), 0, n - 1, u)[0]
+        if best is None or repeats < best[0]:
+            best = (repeats, varied, at)
+        if repeats == 0:
+            break
+    return best[1], _shown(frames, best[2])
+
+
+def _shown(frames: np.ndarray, at: np.ndarray) -> tuple:
+    """``((n,), (n,))`` float: the source frame a loop played at positions ``at`` shows
+    (between two frames of a natural run: a fractional frame), and, where it falls
+    between the two sides of a transition, the other side's frame (else NaN)."""
+    lo = np.floor(at).astype(np.int64)
+    hi = np.minimum(lo + 1, len(frames) - 1)
+    near = np.rint(at).astype(np.int64)
+    natural = (frames[hi] == frames[lo] + 1) | (at == lo)
+    shown = np.where(natural, frames[lo] + (at - lo), frames[near].astype(float))
+    other = np.where(natural, np.nan, frames[np.where(near == lo, hi, lo)].astype(float))
+    return shown, other
 
 
 def build(ctx: Context, impact: Impact, first_frame: int) -> HurtLoop:
@@ -103,6 +165,10 @@ def build(ctx: Context, impact: Impact, first_frame: int) -> HurtLoop:
             prepared=prepared, **options)
         frames = np.asarray(loop_rep.frames, dtype=np.int64)
         if frames[0] == rg.loop_reference:
+            loop, (shown, other) = _vary(loop, frames, s.seed, loop_rep.blend_frames)
+            frames = np.rint(shown).astype(np.int64)
             sources = _transition_sources(frames, loop_rep.blend_frames)
+            sources.reaction[:] = shown
+            sources.reaction_in[:] = np.where(np.isnan(other), sources.reaction_in, other)
             return HurtLoop(StagePart("hurt_loop", loop, sources), frames, loop_rep, exit_frame, prepared, note)
     raise AssertionError("unreachable: _graphs raises when it runs out")

@@ -17,6 +17,7 @@ from .. import reach as _reach
 from ..motion import Motion
 from ..settings import PainSettings
 from .hurt_loop import blend_frames
+from .hurt_loop import jumps as loop_jumps
 from .sources import REACTION_A, REACTION_B, WALK_A, WALK_B, SourceFrames
 from .walk import WALK_JUMP_SECONDS
 
@@ -140,7 +141,7 @@ def transition_list(stages, loop_frames, loop_first: int, source_frames, setting
         run = int(np.argmin(inside_b[first:])) if not inside_b[first:].all() else len(src) - first
         out.append((name, int(first), max(blends.get(name, 0), run)))
     lf = np.asarray(loop_frames)
-    for k in np.nonzero(lf[1:] != lf[:-1] + 1)[0] + 1:
+    for k in loop_jumps(lf):
         out.append(("loop_transition", int(loop_first + k), blend_frames(settings, fps)))
     walk_b = src[:, WALK_B]
     inside = np.isfinite(walk_b)
