@@ -138,3 +138,25 @@ def test_the_variation_keeps_the_ends_and_the_length():
     turn = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(out.rotations * resample.sample(m, pos).rotations, -1)),
                                             0, 1)))
     assert 1.0 < turn.max() <= variation.SWAY_DEGREES
+
+
+@pytest.mark.parametrize("loop_range", [(2470, 2570), (2470, 2510)])
+def test_a_stretch_shorter_than_the_tabu_window_still_loops(loop_range):
+    """A still loop range of 1 s or 0.4 s (source frames at 100 fps) is shorter than the
+    walk's 1.1-s tabu window: its graph has no cycle at any threshold.  Every frame of it
+    then becomes material with a tabu window shorter than itself, and the report says so
+    (loop_note); a 6-s loop over it moves (no body group still for more than 0.25 s) and
+    shows no 0.5-s window twice."""
+    res = pipeline.make_it_hurt(read_clip(CMU), read_clip(BOXING),
+                                PainSettings(loop_range=loop_range, stationary_seconds=6.0))
+    rep = res.report
+    assert "no cycle" in rep.loop_note and "tabu window" in rep.loop_note
+    assert any("no cycle" in n for n in rep.notices())
+    lo, hi = rep.loop_range
+    assert hi - lo + 1 < round(motiongraph.TABU_SECONDS * 30)
+    assert np.all((res.loop_frames >= lo) & (res.loop_frames <= hi))
+    _, a, b = res.stage("hurt_loop")
+    assert b - a + 1 == 180 and len(hurt_loop.jumps(res.loop_frames)) >= 6
+    assert rep.quality.loop_repeats == 0
+    assert all(g.seconds <= quality.FROZEN_SECONDS for g in rep.quality.frozen)
+    assert rep.worst_pop_ratio <= pipeline.POP_LIMIT

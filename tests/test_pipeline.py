@@ -692,8 +692,11 @@ def test_unknown_setting_and_ranges_that_do_not_fit(clips):
         _run(clips, reaction_range=(1950, 3060), loop_range=(1000, 1200))   # before the hit
     with pytest.raises(ValueError, match="loop_range"):
         _run(clips, loop_range=(1000, 1200))          # the warm-up: no loop in it
-    with pytest.raises(ValueError, match="loop_range"):
-        _run(clips, loop_range=(2050, 2150))          # staggering: no stationary frame
+    # A staggering loop range has no cycle at any threshold: every frame of it is looped
+    # with a shorter tabu window (docs/design.md §5), and the report says so.
+    stagger = _run(clips, loop_range=(2050, 2150)).result
+    assert stagger.report.loop_range == [615, 645] and "no cycle" in stagger.report.loop_note
+    assert np.all((stagger.loop_frames >= 615) & (stagger.loop_frames <= 645))
     s = PainSettings.from_dict({"seed": 3, "reaction_range": [1950, 3060], "arc": [1, 2, 3]})
     assert s.reaction_range == (1950, 3060) and PainSettings.from_dict(s.to_dict()) == s
 

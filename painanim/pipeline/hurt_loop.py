@@ -45,40 +45,53 @@ def blend_frames(s: PainSettings, fps: float) -> int:
     return max(1, int(s.loop_blend_frames), int(round(s.loop_blend_seconds * fps)))
 
 
-def _attempts(R_al: Motion, first: int, last: int, s: PainSettings, material: str):
-    """``(delta, d_threshold, tabu_seconds, note)`` to try in turn: the settings, then
-    (a graph without a cycle) the threshold doubled ``GROW_STEPS`` times; a settled tail
-    also keeps every posture (delta unbounded) and a tabu window shorter than itself."""
+def _attempts(R_al: Motion, first: int, last: int, s: PainSettings, material: str, reference: int):
+    """``(first, delta, speed_threshold, d_threshold, tabu_seconds, note)`` to try in turn
+    while the graph has no cycle: the settings; the threshold doubled ``GROW_STEPS``
+    times; then (the material too short or too varied for its tabu window) every frame
+    from the ``reference`` to ``last`` as material, postures and speeds unbounded, with a
+    tabu window of ``TAIL_TABU_SHARE`` of its length, at the threshold and doubled again.
+    A settled tail is that material from the start."""
+    fps = R_al.fps
+    tail = material == "settled tail"
     tabu = motiongraph.TABU_SECONDS
-    if material == "settled tail":
-        tabu = min(tabu, TAIL_TABU_SHARE * (last - first + 1) / R_al.fps)
-    yield s.loop_delta, s.loop_threshold, tabu, ""
-    delta = np.inf if material == "settled tail" else s.loop_delta
-    threshold = s.loop_threshold if s.loop_threshold is not None else motiongraph.threshold_cap(R_al)
+    if tail:
+        tabu = min(tabu, TAIL_TABU_SHARE * (last - first + 1) / fps)
+    yield first, s.loop_delta, np.inf if tail else None, s.loop_threshold, tabu, ""
+    cap = s.loop_threshold if s.loop_threshold is not None else motiongraph.threshold_cap(R_al)
+    grow = "transition threshold grown to {:.3g} (the graph had no cycle)"
+    threshold = cap
     for _ in range(GROW_STEPS):
         threshold *= 2.0
-        yield delta, threshold, tabu, f"transition threshold grown to {threshold:.3g} (the graph had no cycle)"
+        yield first, np.inf if tail else s.loop_delta, np.inf if tail else None, threshold, tabu, grow.format(threshold)
+    if tail:
+        return
+    short = min(tabu, TAIL_TABU_SHARE * (last - reference + 1) / fps)
+    every = (f"the graph had no cycle: every frame of {reference}..{last} (at {fps:g} fps) used as material, "
+             f"tabu window {short:.2g} s")
+    threshold = cap
+    for step in range(GROW_STEPS + 1):
+        yield reference, np.inf, np.inf, threshold, short, every + (f", threshold {threshold:.3g}" if step else "")
+        threshold *= 2.0
 
 
-def _graphs(R_al: Motion, first: int, last: int, s: PainSettings, material: str):
-    """``(LoopGraph, options for synthesize_loop, note)`` of each attempt
-    (:func:`_attempts`) whose graph has a cycle.  A settled tail need not be still: all
-    its frames are material.  Raises ValueError naming ``loop_range`` when the frames
-    cannot be looped at all."""
-    speed = np.inf if material == "settled tail" else None
+def _graphs(R_al: Motion, first: int, last: int, s: PainSettings, material: str, reference: int):
+    """``(LoopGraph, first, options for synthesize_loop, note)`` of each attempt
+    (:func:`_attempts`) whose graph has a cycle.  Raises ValueError naming ``loop_range``
+    when the frames cannot be looped at all."""
     world = R_al.forward_kinematics()     # once for every attempt
     error = "the motion graph has no cycle"
-    for delta, threshold, tabu, note in _attempts(R_al, first, last, s, material):
+    for f0, delta, speed, threshold, tabu, note in _attempts(R_al, first, last, s, material, reference):
         try:
-            graph = motiongraph.loop_graph(R_al, first, last, delta, threshold, speed_threshold=speed,
+            graph = motiongraph.loop_graph(R_al, f0, last, delta, threshold, speed_threshold=speed,
                                            tabu_seconds=tabu, world=world)
         except ValueError as exc:
             if "no cycle" not in str(exc):
-                raise ValueError(f"setting 'loop_range': frames {first}..{last} (at {R_al.fps:g} fps) cannot be "
+                raise ValueError(f"setting 'loop_range': frames {f0}..{last} (at {R_al.fps:g} fps) cannot be "
                                  f"looped: {exc}") from None
             error = str(exc)
             continue
-        yield graph, {"speed_threshold": speed, "delta": delta, "tabu_seconds": tabu}, note
+        yield graph, f0, {"speed_threshold": speed, "delta": delta, "tabu_seconds": tabu}, note
     raise ValueError(f"setting 'loop_range': frames {first}..{last} (at {R_al.fps:g} fps) cannot be looped: "
                      f"{error}")
 
@@ -157,10 +170,11 @@ def build(ctx: Context, impact: Impact, first_frame: int) -> HurtLoop:
     s, rg = ctx.settings, ctx.ranges
     n_loop = ctx.schedule.loop_length(first_frame)
     R_al = impact.reaction
-    for prepared, options, note in _graphs(R_al, rg.loop_first, rg.loop_last, s, rg.loop_material):
+    graphs = _graphs(R_al, rg.loop_first, rg.loop_last, s, rg.loop_material, rg.loop_reference)
+    for prepared, first, options, note in graphs:
         exit_frame = int(prepared.graph.frames[-1])
         loop, loop_rep = motiongraph.synthesize_loop(
-            R_al, n_loop, first=rg.loop_first, last=rg.loop_last, seed=s.seed,
+            R_al, n_loop, first=first, last=rg.loop_last, seed=s.seed,
             d_threshold=prepared.graph.d_threshold, blend_frames=blend_frames(s, ctx.fps), end_frame=exit_frame,
             prepared=prepared, **options)
         frames = np.asarray(loop_rep.frames, dtype=np.int64)
