@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import blend as _blend
-from .. import curves, resample
+from .. import curves, quat, resample
 from ..motion import Motion
 from .alive import living_hold
 from .context import Context, StagePart
@@ -51,10 +51,50 @@ class WalkOff:
         """Frames ``first .. stop-1`` of the walk-off as the stage ``name``."""
         sl = slice(first, stop)
         idx = np.arange(first, stop)
-        motion = _blend.blend_postures(self.hold.take(idx), self.walk.take(idx), self.weights[sl],
-                                       root_joint=root_joint)
+        hold = self.hold.take(idx)
+        motion = _blend.blend_postures(hold, self.walk.take(idx), self.weights[sl], root_joint=root_joint)
+        motion = upright_upper_body(motion, hold, self.weights[sl], root_joint)
         src = SourceFrames(*(getattr(self.sources, c)[sl].copy() for c in SourceFrames.columns()))
         return StagePart(name, motion, src)
+
+
+def _yaw_part(q: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The turn about ``up`` of rotations ``q (..., 4)`` (their swing-twist twist)."""
+    w = q[..., :1]
+    v = np.sum(q[..., 1:] * up, axis=-1, keepdims=True) * up
+    t = np.concatenate((w, v), axis=-1)
+    n = np.linalg.norm(t, axis=-1, keepdims=True)
+    return np.where(n > 1e-9, t / np.maximum(n, 1e-300), quat.identity(q.shape[:-1]))
+
+
+def upright_upper_body(motion: Motion, hold: Motion, weights: np.ndarray, root_joint: int) -> Motion:
+    """``motion`` (the walk-off's blend of ``hold`` and the walk by ``weights``) with the
+    upper body standing on the hips as the hurt pose stood, not tipped with the walk's
+    pelvis: each upper-body joint hanging off the lower body (the first spine joint)
+    gets the turn that takes its world rotation back to the hold's, turned only by the
+    heading change of its parent, in proportion to how much the upper body is still the
+    hold's (``1 - weight``).  A clip whose pelvis pitches another way than the walk's
+    (LaFAN1's, against a retargeted walk) otherwise bends the held trunk forward by the
+    difference when the legs blend into the walk (docs/design.md §3).  Rotations of
+    those joints only; returns a new Motion, inputs not mutated."""
+    sk = motion.skeleton
+    lower = _blend.region_weights(sk, "lower") >= 1.0
+    joints = [j for j in range(len(sk)) if not lower[j] and sk.parents[j] >= 0 and lower[sk.parents[j]]]
+    keep = 1.0 - weights[:, joints].min(axis=1) if joints else np.zeros(len(weights))
+    if not joints or not np.any(keep > 0):
+        return motion
+    up = motion.up_vector
+    on = np.flatnonzero(keep > 0)        # frames of the walk alone are left exactly as they are
+    _, g_res = motion.take(on).forward_kinematics()
+    _, g_hold = hold.take(on).forward_kinematics()
+    rot = motion.rotations.copy()
+    for j in joints:
+        p = sk.parents[j]
+        turn = quat.mul(g_res[:, p], quat.conjugate(g_hold[:, p]))       # the parent's change, world
+        target = quat.mul(_yaw_part(quat.canonical(turn), up), g_hold[:, j])
+        full = quat.mul(quat.conjugate(g_res[:, p]), target)             # the local that gives it
+        rot[on, j] = quat.normalize(quat.slerp(rot[on, j], full, keep[on]))
+    return motion.replace(rotations=rot)
 
 
 def _weights(ctx: Context, n_tail: int, n_lower: int) -> np.ndarray:
