@@ -48,7 +48,8 @@ CURVE_ITEMS = (
 HAND_ITEMS = (
     ("right", "Right", "The right hand reaches for the impact point"),
     ("left", "Left", "The left hand reaches for the impact point"),
-    ("auto", "Automatic", "The hand nearer to the impact point, or the other if it holds the struck side better"),
+    ("auto", "Automatic", "The hand on the side the blow came from (else the nearer one), or the other if it "
+     "holds the struck side better"),
 )
 ALIGN_ITEMS = (
     ("ground", "Ground + Heading", "Align on the ground plane and turn to the same heading"),
@@ -128,7 +129,7 @@ class PainSettings:
         auto="the larger of half the head bone's End Site and 5.5 % of the body's rest height",
         description="Radius of the head: the automatic impact point lies on its back" + _LENGTH)
     hand: str = setting(
-        "right", "choice", label="Hand", section="impact", items=HAND_ITEMS,
+        "auto", "choice", label="Hand", section="impact", items=HAND_ITEMS,
         description="Which hand reaches for the impact point")
 
     # -- which parts of the clips -------------------------------------------------------

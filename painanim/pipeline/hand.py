@@ -254,11 +254,14 @@ def _impact(base: Motion, s: PainSettings, rolemap, struck_from: str | None) -> 
     return bone, r * up + r * towards, struck_from, f"the blow came from the {struck_from}"
 
 
-def _side(base: Motion, s: PainSettings, plan: HandPlan, target, world, rolemap) -> str:
-    """The reaching hand: the setting, or with "auto" the one nearer the target on the
-    first frame the reach moves."""
+def _side(base: Motion, s: PainSettings, plan: HandPlan, target, world, rolemap, struck_from=None) -> str:
+    """The reaching hand: the setting; with "auto" the hand of the side the blow came
+    from (``struck_from`` "left" or "right", the automatic point being on that side),
+    else the one nearer the target on the first frame the reach moves."""
     if s.hand != "auto":
         return s.hand
+    if struck_from in ("left", "right") and s.impact_point is None:
+        return struck_from
     F = base.num_frames
     k = min(plan.reach_start + (1 if plan.t_reach > 1 else 0), F - 1)  # as _reach.reach_hand: the first frame moved
     dist = {}
@@ -273,7 +276,7 @@ def _solve(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, p
            rolemap, world) -> Hand:
     bone, point, impact_side, impact_reason = _impact(base, s, rolemap, struck_from)
     target = _reach.impact_target(base, bone, point, world)
-    side = _side(base, s, plan, target, world, rolemap)
+    side = _side(base, s, plan, target, world, rolemap, struck_from)
     contact = anatomy.palm_point(base, side, rolemap=rolemap)
     search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap)
     reach, profile, options = search.run()
@@ -291,14 +294,18 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
           struck_from: str | None = None) -> Hand:
     """The palm to the impact point on ``base`` (the body stages) as ``plan`` says;
     ``struck_from`` is the side the blow came from (front, back, left, right), if known.
-    A side of the head the arm cannot hold without popping or swinging its elbow round
-    (the hand of that same side, often) gives way to the rear of the head when that
-    holds better, unless with ``hand="auto"`` the other hand holds that side; the reason
-    says so."""
+    With ``hand="auto"`` the hand on the struck side reaches first.  A side of the head
+    the arm cannot hold without popping or swinging its elbow round gives way to the
+    rear of the head (held by that hand) when that holds better, unless with
+    ``hand="auto"`` the other hand holds that side; the reason says so."""
     rolemap = _blend._detect_roles(base.skeleton)
     world = base.forward_kinematics()
     hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world)
-    if not (struck_from in ("left", "right") and s.impact_point is None and _failure(hand) > 1.0):
+    lateral = struck_from in ("left", "right") and s.impact_point is None
+    if not (lateral and _failure(hand) > 1.0):
+        if lateral and s.hand == "auto":
+            why = f"the blow came from the {struck_from}; the {hand.side} hand holds it (the hand on that side)"
+            return dataclasses.replace(hand, impact_reason=why)
         return hand
     if s.hand == "auto":
         # the other hand, if it holds the struck side, before giving up the side
@@ -308,7 +315,7 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
             why = (f"the blow came from the {struck_from}; the {other} hand holds it (the {hand.side} arm's elbow "
                    f"would swing or pop holding that side)")
             return dataclasses.replace(alt, impact_reason=why)
-    rear = _solve(base, s, plan, windows, pops, None, rolemap, world)
+    rear = _solve(base, dataclasses.replace(s, hand=hand.side), plan, windows, pops, None, rolemap, world)
     if _failure(rear) < _failure(hand):
         why = (f"the blow came from the {struck_from}, but the {hand.side} arm cannot hold that side smoothly "
                f"(its elbow swings or pops): the rear of the head")
