@@ -341,9 +341,27 @@ def forward_kinematics(parents: np.ndarray, translations: np.ndarray, rotations:
     return pos, rot
 
 
+def _child(parent_pos, parent_rot, t, q) -> tuple:
+    """A child joint's world position and rotation from its parent's and its own local
+    ``t``, ``q``: the formulas of :func:`quat.rotate` and :func:`quat.mul` term for term,
+    on Python floats or numpy arrays alike (the same IEEE operations in the same order)."""
+    w, x, y, z = parent_rot
+    vx, vy, vz = t
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    px, py, pz = parent_pos
+    pos = (px + (vx + w * tx + (y * tz - z * ty)), py + (vy + w * ty + (z * tx - x * tz)),
+           pz + (vz + w * tz + (x * ty - y * tx)))
+    bw, bx, by, bz = q
+    rot = (w * bw - x * bx - y * by - z * bz, w * bx + x * bw + y * bz - z * by,
+           w * by - x * bz + y * bw + z * bx, w * bz + x * by - y * bx + z * bw)
+    return pos, rot
+
+
 def _fk_scalar(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:
     """:func:`forward_kinematics` of a few frames in Python floats (IEEE doubles, as
-    numpy's): the formulas of :func:`quat.rotate` and :func:`quat.mul`, term for term."""
+    numpy's), joint by joint through :func:`_child`."""
     F, J = rotations.shape[:2]
     par = parents.tolist()
     out_pos, out_rot = [], []
@@ -353,26 +371,16 @@ def _fk_scalar(parents: np.ndarray, translations: np.ndarray, rotations: np.ndar
             p = par[j]
             if p < 0:
                 pos[j], rot[j] = t[j], q[j]
-                continue
-            w, x, y, z = rot[p]
-            vx, vy, vz = t[j]
-            tx = 2.0 * (y * vz - z * vy)
-            ty = 2.0 * (z * vx - x * vz)
-            tz = 2.0 * (x * vy - y * vx)
-            px, py, pz = pos[p]
-            pos[j] = (px + (vx + w * tx + (y * tz - z * ty)), py + (vy + w * ty + (z * tx - x * tz)),
-                      pz + (vz + w * tz + (x * ty - y * tx)))
-            bw, bx, by, bz = q[j]
-            rot[j] = (w * bw - x * bx - y * by - z * bz, w * bx + x * bw + y * bz - z * by,
-                      w * by - x * bz + y * bw + z * bx, w * bz + x * by - y * bx + z * bw)
+            else:
+                pos[j], rot[j] = _child(pos[p], rot[p], t[j], q[j])
         out_pos.append(pos)
         out_rot.append(rot)
     return (np.array(out_pos, dtype=float).reshape(F, J, 3), np.array(out_rot, dtype=float).reshape(F, J, 4))
 
 
 def _fk_joint_major(parents: np.ndarray, translations: np.ndarray, rotations: np.ndarray) -> tuple:
-    """:func:`forward_kinematics` one joint at a time on ``(J, C, F)`` copies (the
-    formulas of :func:`quat.rotate` and :func:`quat.mul`, term for term)."""
+    """:func:`forward_kinematics` one joint at a time on ``(J, C, F)`` copies, each
+    joint's components contiguous over frames, through :func:`_child`."""
     F, J = rotations.shape[:2]
     T = np.ascontiguousarray(translations.transpose(1, 2, 0))
     R = np.ascontiguousarray(rotations.transpose(1, 2, 0))
@@ -383,23 +391,10 @@ def _fk_joint_major(parents: np.ndarray, translations: np.ndarray, rotations: np
         if p < 0:
             pos[j] = T[j]
             rot[j] = R[j]
-            continue
-        w, x, y, z = rot[p]
-        vx, vy, vz = T[j]
-        tx = 2.0 * (y * vz - z * vy)
-        ty = 2.0 * (z * vx - x * vz)
-        tz = 2.0 * (x * vy - y * vx)
-        px, py, pz = pos[p]
-        out = pos[j]
-        out[0] = px + (vx + w * tx + (y * tz - z * ty))
-        out[1] = py + (vy + w * ty + (z * tx - x * tz))
-        out[2] = pz + (vz + w * tz + (x * ty - y * tx))
-        bw, bx, by, bz = R[j]
-        q = rot[j]
-        q[0] = w * bw - x * bx - y * by - z * bz
-        q[1] = w * bx + x * bw + y * bz - z * by
-        q[2] = w * by - x * bz + y * bw + z * bx
-        q[3] = w * bz + x * by - y * bx + z * bw
+        else:
+            cp, cr = _child(pos[p], rot[p], T[j], R[j])
+            pos[j] = cp
+            rot[j] = cr
     return np.ascontiguousarray(pos.transpose(2, 0, 1)), np.ascontiguousarray(rot.transpose(2, 0, 1))
 
 
