@@ -61,7 +61,8 @@ import math
 
 import numpy as np
 
-from . import anatomy, contacts, roles
+from . import anatomy, contacts, quat, roles
+from .body import segment_distance
 from .motion import Motion
 from .report import Boundary, FrozenGroup, Quality, StageQuality
 
@@ -265,19 +266,25 @@ def _acceleration(pos: np.ndarray, fps: float) -> np.ndarray:
     return out
 
 
+def window_mask(n: int, frames: np.ndarray, window: int) -> np.ndarray:
+    """``(n,)`` bool: True within ``window`` frames of any of the integer ``frames``
+    (clipped to ``0 .. n-1``), one pass whatever the number of frames."""
+    lo = np.maximum(frames - window, 0)
+    hi = np.minimum(frames + window + 1, n)
+    keep = hi > lo
+    edges = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(edges, lo[keep], 1)
+    np.add.at(edges, hi[keep], -1)
+    return np.cumsum(edges[:-1]) > 0
+
+
 def _near(values: np.ndarray, frames, win: int) -> float:
     """The largest of ``values`` within ``win`` frames of any finite frame in ``frames``."""
     f = np.asarray(frames, dtype=float).ravel()
     f = np.unique(np.round(f[np.isfinite(f)]).astype(np.int64))
     if len(f) == 0 or len(values) == 0:
         return 0.0
-    lo = np.maximum(f - win, 0)
-    hi = np.minimum(f + win + 1, len(values))
-    keep = hi > lo
-    edges = np.zeros(len(values) + 1, dtype=np.int64)
-    np.add.at(edges, lo[keep], 1)
-    np.add.at(edges, hi[keep], -1)
-    mask = np.cumsum(edges[:-1]) > 0
+    mask = window_mask(len(values), f, win)
     return float(values[mask].max()) if mask.any() else 0.0
 
 
@@ -417,18 +424,14 @@ def arm_segments(motion: Motion, world, side: str, frames: slice) -> tuple:
 
 def arm_samples(motion: Motion, world, side: str, frames: slice) -> np.ndarray:
     """``(F', S, 3)`` points along :func:`arm_segments`, ``ARM_SAMPLES`` per bone."""
-    a, b = arm_segments(motion, world, side, frames)
+    return _samples(*arm_segments(motion, world, side, frames))
+
+
+def _samples(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``ARM_SAMPLES`` points along each segment ``a``-``b`` ``(F', S, 3)``, as ``(F', S', 3)``."""
     t = np.linspace(0.0, 1.0, ARM_SAMPLES)[None, None, :, None]
     pts = a[:, :, None] + t * (b - a)[:, :, None]
     return pts.reshape(len(a), -1, 3)
-
-
-def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """``(F', S)`` exact distance from points ``c`` ``(F', 3)`` to segments ``a``-``b`` ``(F', S, 3)``."""
-    ab = b - a
-    ac = c[:, None] - a
-    t = np.clip(np.sum(ac * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0.0, 1.0)
-    return np.linalg.norm(ac - t[..., None] * ab, axis=-1)
 
 
 def clearances(res: Clip, side: str, frames: slice, u: float) -> tuple:
@@ -438,20 +441,15 @@ def clearances(res: Clip, side: str, frames: slice, u: float) -> tuple:
     sk = m.skeleton
     rm = roles.detect(sk)
     head = rm.index("head", sk)
-    neck = next((j for r in ("neck", "chest") if (j := rm.index(r, sk)) is not None), head)
-    pts = arm_samples(m, res.world, side, frames)
-    pos, rot = res.world[0][frames], res.world[1][frames]
     if head is None:
         return None, None
-    from . import quat
-
-    centre = pos[:, head] + HEAD_RADIUS * u * quat.rotate(rot[:, head], _head_axis(sk, head))
-    head_c = (_segment_distance(*arm_segments(m, res.world, side, frames), centre) - HEAD_RADIUS * u).min(axis=1)
-    a, b = pos[:, m.hips_index()], pos[:, neck]
-    ab = b - a
-    along = np.sum((pts - a[:, None]) * ab[:, None], axis=-1)
-    t = np.clip(along / np.maximum(np.sum(ab * ab, axis=-1), 1e-300)[:, None], 0.0, 1.0)
-    d = np.linalg.norm(pts - (a[:, None] + t[..., None] * ab[:, None]), axis=-1)
+    neck = next((j for r in ("neck", "chest") if (j := rm.index(r, sk)) is not None), head)
+    a, b = arm_segments(m, res.world, side, frames)
+    pos, rot = res.world[0][frames], res.world[1][frames]
+    centre = (pos[:, head] + HEAD_RADIUS * u * quat.rotate(rot[:, head], _head_axis(sk, head)))[:, None]
+    head_c = (segment_distance(a, b, centre, centre) - HEAD_RADIUS * u).min(axis=1)
+    pts = _samples(a, b)
+    d = segment_distance(pts, pts, pos[:, m.hips_index()][:, None], pos[:, neck][:, None])
     return head_c, (d - TORSO_RADIUS * u).min(axis=1)
 
 

@@ -39,25 +39,13 @@ def _jumps(pos: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(pos, axis=0), axis=-1).max(axis=1)
 
 
-def _windows_mask(n: int, frames: np.ndarray, window: int) -> np.ndarray:
-    """``(n,)`` bool: True within ``window`` frames of any of the integer ``frames``
-    (clipped to ``0 .. n-1``), one pass whatever the number of frames."""
-    lo = np.maximum(frames - window, 0)
-    hi = np.minimum(frames + window + 1, n)
-    keep = hi > lo
-    edges = np.zeros(n + 1, dtype=np.int64)
-    np.add.at(edges, lo[keep], 1)
-    np.add.at(edges, hi[keep], -1)
-    return np.cumsum(edges[:-1]) > 0
-
-
 def _source_reference(jumps: np.ndarray, frames, window: int) -> float:
     """Largest source jump within ``window`` frames of any of ``frames``."""
     f = np.asarray(frames, dtype=float)
     f = np.unique(np.round(f[np.isfinite(f)]).astype(np.int64))
     if len(f) == 0 or len(jumps) == 0:
         return 0.0
-    mask = _windows_mask(len(jumps) + 1, f, window)
+    mask = _quality.window_mask(len(jumps) + 1, f, window)
     ok = mask[:-1] & mask[1:]  # jump i goes from frame i to i + 1
     return float(jumps[ok].max()) if ok.any() else 0.0
 
