@@ -395,9 +395,16 @@ def test_bake_shows_the_ranges_it_chose_and_locking_them_gives_the_same_bake(bl,
     assert (p.loop_start - f0, p.loop_end - f0) == tuple(rep.loop_range)
     assert (p.reaction_start - f0, p.reaction_end - f0) == tuple(rep.reaction_range)
     stages = [(s.name, s.frame_start, s.frame_end) for s in p.stages]
+    frames = np.arange(stages[0][1], max(s[2] for s in stages) + 1)
+    before = evaluated_heads(bpy.context, ob, frames)
     p.use_loop_range = p.use_reaction_range = p.use_walk_range = True
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
     assert [(s.name, s.frame_start, s.frame_end) for s in p.stages] == stages
+    # the same motion, not only the same stages: the same event, hand and walk start
+    again = p.last_bake()
+    assert (again.hand, again.impact_side, again.event) == (rep.hand, rep.impact_side, rep.event)
+    gap = np.abs(evaluated_heads(bpy.context, ob, frames) - before).max()
+    assert gap < 1e-6 * ob.dimensions.z, f"the locked re-bake moves a joint by {gap:.2e}"
 
 
 def test_a_non_finite_result_is_refused_before_writing(bl):

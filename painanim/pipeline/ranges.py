@@ -9,6 +9,7 @@ steady from, and the walk's gait cycle.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +41,7 @@ class Ranges:
     event: events.Event | None = None  # the event reacted to (reaction_range left to the tool)
     event_reason: str = ""     # why that one
     events: tuple = ()         # the clip's hits, pushes and falls (what an event number counts)
+    walk_given: bool = False   # the walk range is the user's, not the one found
 
 
 def to_fps(frame, src_fps, dst_fps) -> int:
@@ -159,20 +161,40 @@ def _loop_material(R: Motion, search: tuple, fps: float, world) -> tuple:
 
 def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, world, src_frames: int,
                      blend: int) -> dict:
-    """The hit, the reaction's end, the loop and what it is made of, the event."""
-    rest_from = None
+    """The hit, the reaction's end, the loop and what it is made of, the event.  A
+    reaction or loop range given that is the one found (alone or with the other found
+    too) is used as found: the same hit, loop material and event, so locking the ranges
+    a bake shows bakes the same."""
     evs = events.analyze(R, world)
-    if s.reaction_range is not None:
-        r_first, r_last = clip_range(s.reaction_range, "reaction_range", src_fps, fps, R.num_frames, src_frames,
-                                     s.range_unit == "seconds")
+    seconds = s.range_unit == "seconds"
+    given = {name: clip_range(getattr(s, name), name, src_fps, fps, R.num_frames, src_frames, seconds)
+             for name in ("reaction_range", "loop_range") if getattr(s, name) is not None}
+    if given:
+        try:
+            found = _ranges_of(R, evs, s.reaction_event, None, None, fps, world, blend)
+        except ValueError:
+            found = None
+        if found is not None and all(given[name] == found[key] for name, key in
+                                     (("reaction_range", "reaction"), ("loop_range", "loop")) if name in given):
+            return found
+    return _ranges_of(R, evs, s.reaction_event, given.get("reaction_range"), given.get("loop_range"), fps, world,
+                      blend)
+
+
+def _ranges_of(R: Motion, evs: list, event_number, reaction: tuple | None, loop: tuple | None, fps: float, world,
+               blend: int) -> dict:
+    """:func:`_reaction_ranges` of the output-rate ranges ``reaction`` and ``loop``
+    (None: found)."""
+    rest_from = None
+    if reaction is not None:
+        r_first, r_last = reaction
         earliest = r_first
         event, why = _event_within(evs, fps, r_first, r_last)
     else:
-        earliest, r_last, event, why, rest_from = _event_span(R, fps, evs, s.reaction_event)
+        earliest, r_last, event, why, rest_from = _event_span(R, fps, evs, event_number)
         r_first = None
-    if s.loop_range is not None:
-        l_first, l_last = clip_range(s.loop_range, "loop_range", src_fps, fps, R.num_frames, src_frames,
-                                     s.range_unit == "seconds")
+    if loop is not None:
+        l_first, l_last = loop
         kind = "given"
     else:
         start = r_first + int(round(1.0 * fps)) if r_first is not None else (earliest or None)
@@ -191,11 +213,11 @@ def _reaction_ranges(R: Motion, s: PainSettings, src_fps: float, fps: float, wor
         # still from its first frame, with no hit found, loops after the blend).
         l_first = r_first + blend + 1
     if not (r_first < l_first < l_last <= r_last):
-        name = "loop_range" if s.loop_range is not None else "reaction_range"
+        name = "loop_range" if loop is not None else "reaction_range"
         raise ValueError(f"setting {name!r}: the loop range must lie after the hit and inside the reaction "
                          f"range (hit {r_first}, loop {l_first}-{l_last}, last {r_last}, frames at {fps:g} fps)")
     return dict(r_first=r_first, r_last=r_last, l_first=l_first, l_last=l_last, material=kind, event=event,
-                reason=why, events=tuple(events.reactable(evs)))
+                reason=why, events=tuple(events.reactable(evs)), reaction=(r_first, r_last), loop=(l_first, l_last))
 
 
 def _loop_reference(R: Motion, l_first: int, l_last: int, fps: float, world, material: str) -> int:
@@ -210,18 +232,26 @@ def _loop_reference(R: Motion, l_first: int, l_last: int, fps: float, world, mat
 
 
 def _walk_ranges(W: Motion, s: PainSettings, src_fps: float, fps: float, src_frames: int) -> tuple:
-    """``(first, last, start, cycle)`` of the walk."""
-    if s.walk_range is not None:
+    """``(first, last, start, cycle, given)`` of the walk: a range given starts where
+    it begins (``given`` True), unless it is the one found, which starts where it is
+    steady, as found (locking the range a bake shows bakes the same)."""
+    if s.walk_range is None:
+        found = w_first, w_last = _walk.walking_range(W)
+    else:
         w_first, w_last = clip_range(s.walk_range, "walk_range", src_fps, fps, W.num_frames, src_frames,
                                      s.range_unit == "seconds")
-        w_start = w_first
-    else:
-        w_first, w_last = _walk.walking_range(W)
-        w_start = _walk.steady_start(W, w_first, w_last)
+        try:
+            with warnings.catch_warnings():   # what the default range would leave out is not news here
+                warnings.simplefilter("ignore")
+                found = _walk.walking_range(W)
+        except ValueError:   # a walk that never moves has no stretch to find
+            found = None
+    given = (w_first, w_last) != found
+    w_start = w_first if given else _walk.steady_start(W, w_first, w_last)
     cycle = _walk.walk_cycle(W, w_first, w_last)
     if cycle is not None and w_start > cycle[1] - max(2, int(round(_walk.WALK_CYCLE_SECONDS * fps))):
         w_start = w_first  # a walk that only gets steady at its very end: use it all
-    return w_first, w_last, w_start, cycle
+    return w_first, w_last, w_start, cycle, given
 
 
 def choose_ranges(W: Motion, R: Motion, s: PainSettings, fps: float, *, walk_source: Motion, reaction_source: Motion,
@@ -233,8 +263,8 @@ def choose_ranges(W: Motion, R: Motion, s: PainSettings, fps: float, *, walk_sou
     range does not fit.  Mutates nothing."""
     r = _reaction_ranges(R, s, reaction_source.fps, fps, reaction_world, reaction_source.num_frames, blend)
     ref = _loop_reference(R, r["l_first"], r["l_last"], fps, reaction_world, r["material"])
-    w_first, w_last, w_start, cycle = _walk_ranges(W, s, walk_source.fps, fps, walk_source.num_frames)
+    w_first, w_last, w_start, cycle, walk_given = _walk_ranges(W, s, walk_source.fps, fps, walk_source.num_frames)
     return Ranges(reaction_first=r["r_first"], reaction_last=r["r_last"], loop_first=r["l_first"],
                   loop_last=r["l_last"], loop_reference=ref, walk_first=w_first, walk_last=w_last, walk_start=w_start,
                   walk_cycle=cycle, loop_material=r["material"], event=r["event"], event_reason=r["reason"],
-                  events=r["events"])
+                  events=r["events"], walk_given=walk_given)
