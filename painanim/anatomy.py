@@ -194,6 +194,13 @@ def _chain_height(skeleton: Skeleton, joints) -> float:
     return max(trunk + _head_top(skeleton, rest, idx["head"]), trunk / (1.0 - 2.0 * HEAD_RADIUS_OF_HEIGHT))
 
 
+def _remembered(kind, skeleton: Skeleton, compute) -> float:
+    """``compute()`` remembered per skeleton rest (:func:`painanim.roles.remembered`)."""
+    from . import roles  # imported as detect_roles imports it
+
+    return roles.remembered(kind, skeleton, compute)
+
+
 def figure_height(motion: Motion) -> float:
     """Size of the figure (:func:`body_joints` and their End Sites) at rest, in the motion's unit.
 
@@ -205,17 +212,29 @@ def figure_height(motion: Motion) -> float:
     not part of the figure.  The measure for everything relative to the figure's size
     (``Motion.figure_height``).
     """
-    joints = body_joints(motion)
-    return max(_rest_extent(motion.skeleton, joints), _chain_height(motion.skeleton, joints))
+    sk, hips = motion.skeleton, motion.hips_index()
+    return _remembered(("figure_height", hips), sk, lambda: _figure_height(sk, sk.descendants(hips)))
+
+
+def _figure_height(skeleton: Skeleton, joints) -> float:
+    return max(_rest_extent(skeleton, joints), _chain_height(skeleton, joints))
 
 
 def body_height(skeleton: Skeleton, rolemap=None) -> float:
-    """Rest-pose extent of the body found by role: the subtree of the lowest joint above
-    pelvis, head and thighs (as :func:`figure_height`'s box), from the skeleton alone.
+    """Size of the body found by role: the subtree of the lowest joint above pelvis, head
+    and thighs, measured as :func:`figure_height` measures (the larger of its rest extent
+    and the standing height its bones make, so LaFAN1's folded rest is 1.75 m, not 1.21 m),
+    from the skeleton alone.
 
     The size :func:`head_radius` scales with, so a head can be sized before any motion.
     Not :func:`figure_height`: see the module docstring for where they differ.
     """
+    if rolemap is None:
+        return _remembered("body_height", skeleton, lambda: _body_height(skeleton, None))
+    return _body_height(skeleton, rolemap)
+
+
+def _body_height(skeleton: Skeleton, rolemap) -> float:
     roles = ("pelvis", "head", "thigh_l", "thigh_r")
     chains = [skeleton.chain(resolve_joint(skeleton, None, r, rolemap)) for r in roles]
     top = 0
@@ -223,7 +242,7 @@ def body_height(skeleton: Skeleton, rolemap=None) -> float:
         if len({c[level] for c in chains}) != 1:
             break
         top = chains[0][level]
-    return _rest_extent(skeleton, skeleton.descendants(top))
+    return _figure_height(skeleton, skeleton.descendants(top))
 
 
 # -- facing and heading -----------------------------------------------------------------------------

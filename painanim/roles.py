@@ -203,6 +203,7 @@ def add_rigmap_dir(path) -> None:
         _EXTRA_DIRS.append(Path(path))
     _MAP_CACHE = None
     _DETECT_CACHE.clear()
+    _DERIVED.clear()
 
 
 def rig_maps() -> list:
@@ -603,6 +604,32 @@ _DETECT_CACHE: dict = {}
 _DETECT_CACHE_SIZE = 64
 
 
+def skeleton_key(skeleton: Skeleton, decimals: int = 9) -> tuple:
+    """What a result computed from ``skeleton``'s rest alone depends on (names, parents,
+    offsets and End Sites, rounded to ``decimals``, exact for None): a key for remembering
+    such results."""
+    def exact(a):
+        return (a if decimals is None else np.round(a, decimals)).tobytes()
+
+    return (tuple(skeleton.names), skeleton.parents.tobytes(), exact(skeleton.offsets), exact(skeleton.end_sites))
+
+
+_DERIVED: dict = {}
+
+
+def remembered(kind, skeleton: Skeleton, compute):
+    """``compute()``, remembered under ``kind`` (any hashable) and ``skeleton``'s rest
+    (:func:`skeleton_key`, exact) until the rig maps change (:func:`add_rigmap_dir`): for measures
+    made from the rest and the detected roles alone, which every stage asks for again.
+    The result must not be mutated by callers (numbers, tuples)."""
+    key = (kind,) + skeleton_key(skeleton, None)
+    if key not in _DERIVED:
+        if len(_DERIVED) >= 256:
+            _DERIVED.clear()
+        _DERIVED[key] = compute()
+    return _DERIVED[key]
+
+
 def detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:
     """Find the role of every joint of ``skeleton`` (see :func:`_detect`).
 
@@ -611,8 +638,7 @@ def detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:
     """
     if overrides:
         return _detect(skeleton, overrides)
-    key = (tuple(skeleton.names), skeleton.parents.tobytes(), np.round(skeleton.offsets, 9).tobytes(),
-           np.round(skeleton.end_sites, 9).tobytes())
+    key = skeleton_key(skeleton)
     hit = _DETECT_CACHE.get(key)
     if hit is None:
         if len(_DETECT_CACHE) >= _DETECT_CACHE_SIZE:

@@ -98,16 +98,21 @@ def as_mixamo(motion: Motion, path) -> Motion:
 
 
 def _swap_side(name: str) -> str:
+    """The other side's name: the words Left/Right (``LeftUpLeg``, ``mixamorig:RightHand``) or a
+    side suffix (``Foot_L``, ``hand.R``); other names unchanged."""
     for a, b in (("Left", "Right"), ("Right", "Left")):
         if a in name:
             return name.replace(a, b)
+    for a, b in (("_L", "_R"), ("_R", "_L"), (".L", ".R"), (".R", ".L")):
+        if name.endswith(a):
+            return name[:-2] + b
     return name
 
 
 def mirrored(motion: Motion) -> Motion:
     """``motion`` reflected across its sagittal plane: the lateral axis is negated in
     offsets, end sites, translations and rotations (a reflection ``M`` turns a rotation
-    ``R`` into ``M R M``), and every Left/Right joint takes the other side's name.  Does
+    ``R`` into ``M R M``), and every Left/Right (or ``_L``/``_R``) joint takes the other side's name.  Does
     not mutate ``motion``."""
     _, _, lat = _axes(motion)
     flip = np.ones(3)

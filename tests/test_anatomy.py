@@ -8,7 +8,7 @@ from clips import read_clip as _read
 from painanim import anatomy, blend, motiongraph
 
 CLIPS = {"bandai": "bandai/bandai_d2_walk_normal.bvh", "cmu": "cmu/cmu_131_01_start_walk_stop.bvh",
-         "boxing": "assimp/boxing_hit_stagger_fall_getup.bvh"}
+         "boxing": "assimp/boxing_hit_stagger_fall_getup.bvh", "lafan": "lafan1/fallAndGetUp3_subject1.bvh"}
 
 
 @pytest.mark.parametrize("name", CLIPS)
@@ -16,6 +16,31 @@ def test_heights_agree_on_a_moving_figure(name):
     m = _read(CLIPS[name])
     assert m.figure_height() == anatomy.figure_height(m) == anatomy.body_height(m.skeleton)
     assert anatomy.body_joints(m) == motiongraph.body_joints(m)
+
+
+def test_a_folded_rest_pose_gives_the_head_of_its_standing_height():
+    """LaFAN1's rest lies folded (1.21 m across): the head is sized from the 1.75 m the
+    bones stand, as the figure is, not from the folded extent."""
+    sk = _read(CLIPS["lafan"]).skeleton
+    assert 165.0 < anatomy.body_height(sk) < 185.0
+    assert anatomy.head_radius(sk) == pytest.approx(anatomy.HEAD_RADIUS_OF_HEIGHT * anatomy.body_height(sk))
+
+
+def test_remembered_heights_follow_the_rest_pose_and_forget_with_the_rig_maps(tmp_path):
+    """The heights are remembered per rest pose: a skeleton scaled in place measures anew,
+    and reading a user's rig-map folder forgets what was remembered."""
+    from painanim import roles
+
+    m = _read(CLIPS["cmu"])
+    before = anatomy.body_height(m.skeleton)
+    sk = m.skeleton.copy()
+    sk.offsets *= 2.0
+    sk.end_sites *= 2.0
+    assert anatomy.body_height(sk) == pytest.approx(2.0 * before)
+    assert anatomy.figure_height(m.replace(skeleton=sk)) == pytest.approx(2.0 * before)
+    roles.add_rigmap_dir(tmp_path)
+    assert roles._DERIVED == {}
+    assert anatomy.body_height(m.skeleton) == before
 
 
 def test_heights_differ_where_the_root_motion_joint_is_not_the_body():

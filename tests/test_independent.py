@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 from clips import REPO, read_clip
+from skeleton_fixtures import mirrored
 
 from painanim import pipeline
 from painanim import quality as Q
@@ -78,12 +79,12 @@ def test_a_lifted_result_fails_the_floor_and_a_still_arm_is_frozen(result):
 
 
 def test_the_mirrored_walk_still_walks_forward():
-    """independent.mirror swaps the _L/_R suffixes too: the mirrored Bandai walk travels
-    within a few degrees of the plain one's angle to its facing, not backwards."""
+    """skeleton_fixtures.mirrored swaps the _L/_R suffixes too: the mirrored Bandai walk
+    travels within a few degrees of the plain one's angle to its facing, not backwards."""
     walk = read_clip(BANDAI)
     u = walk.figure_height() / 1.7
     plain = I.travel(I.World(walk, u), 0, walk.num_frames)
-    mir = I.mirror(walk)
+    mir = mirrored(walk)
     assert mir.skeleton.names.index("Foot_R") == walk.skeleton.names.index("Foot_L")
     assert I.travel(I.World(mir, u), 0, walk.num_frames) == pytest.approx(plain, abs=2.0)
     assert plain < 60.0

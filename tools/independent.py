@@ -517,22 +517,6 @@ def renamed(motion):
                           name="bandai_ue")
 
 
-def mirror(motion):
-    """``skeleton_fixtures.mirrored`` with suffix sides swapped too (``Foot_L`` <-> ``Foot_R``):
-    that fixture swaps only the words Left/Right, so a mirrored Bandai clip keeps ``_L`` on the
-    joints now on the body's right, a skeleton facing backwards."""
-    from skeleton_fixtures import mirrored
-    m = mirrored(motion)
-    names = []
-    for n in m.skeleton.names:
-        for a, b in (("_L", "_R"), ("_R", "_L")):
-            if n.endswith(a):
-                n = n[:-2] + b
-                break
-        names.append(n)
-    return m.replace(skeleton=m.skeleton.__class__(**{**m.skeleton.__dict__, "names": names}))
-
-
 def _raw(rel):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -540,18 +524,18 @@ def _raw(rel):
 
 
 def unseen_walks(tmp: Path) -> dict:
-    from skeleton_fixtures import as_mixamo
+    from skeleton_fixtures import as_mixamo, mirrored
     cmu, bandai = _raw("cmu/cmu_131_01_start_walk_stop.bvh"), _raw("bandai/bandai_d2_walk_normal.bvh")
-    return {"cmu_mixamo": as_mixamo(cmu, tmp / "cmu_mixamo.bvh"), "bandai_mirrored": mirror(bandai),
+    return {"cmu_mixamo": as_mixamo(cmu, tmp / "cmu_mixamo.bvh"), "bandai_mirrored": mirrored(bandai),
             "bandai_ue": renamed(bandai)}
 
 
 def unseen_reactions(tmp: Path) -> dict:
     """name -> (clip, settings overrides)."""
-    from skeleton_fixtures import as_mixamo
+    from skeleton_fixtures import as_mixamo, mirrored
     box, fall = _raw("assimp/boxing_hit_stagger_fall_getup.bvh"), _raw("lafan1/fallAndGetUp3_subject1.bvh")
-    return {"box_stagger": (box.frames(1980, 2151), {}), "box_mirrored": (mirror(box), {}),
-            "fall_mirrored": (mirror(fall), {}),
+    return {"box_stagger": (box.frames(1980, 2151), {}), "box_mirrored": (mirrored(box), {}),
+            "fall_mirrored": (mirrored(fall), {}),
             "fall_mixamo_one": (as_mixamo(fall, tmp / "fall_mixamo.bvh"), {"reaction_range": (240, 420)}),
             "getup": (fall.frames(276, 420), {})}
 
