@@ -155,7 +155,7 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
         pops = Pops(ctx.walk, ctx.reaction, sources, s, ctx.fps)
         windows = ArmWindows(stages, loop.frames, loop_first, sources, s, ctx.fps, pops, base.num_frames)
         struck = ctx.ranges.event.from_side if ctx.ranges.event is not None else None
-        arm = hand.build(base, s, plan, windows, pops, struck)
+        arm = hand.build(base, s, plan, windows, pops, struck, (ctx.walk, ctx.reaction))
     final = arm.reach.motion.replace(name="pain")
     stages += _hand_stages(arm.profile)
     order = BODY_STAGES + HAND_STAGES

@@ -35,6 +35,9 @@ HAND_OPTIONS = tuple(ReachPolicy(swivel=sw, path=pa) for sw, pa in (
 HAND_POP_LIMIT = 1.25   # pop ratio the reach and the release aim at (POP_LIMIT with a margin)
 ARM_STEP_LIMIT = 1.5    # the arm's step over the body's nearby steps, anywhere from reach to release
 HAND_MAX_SECONDS = 1.5  # a reach or release is lengthened to at most this (or 3 t_hand)
+RELEASE_AIM = 1.0       # the release's peak wrist speed over the source arm's around it, at most
+RELEASE_ROUNDS = 3      # rounds of lengthening the release towards RELEASE_AIM
+RELEASE_WINDOW = 1      # frames at 30 fps either side of the frames feeding the release (as §8 measures)
 CONTACT_ROUNDS = 3      # rounds of the palm-contact fixed point (it converges ~30x per round)
 
 
@@ -90,6 +93,11 @@ class ArmWindows:
         return out
 
 
+def _speeds(pts: np.ndarray) -> np.ndarray:
+    """Per-frame speed (central differences, per frame) of points ``(F, 3)``."""
+    return np.linalg.norm(np.gradient(pts, axis=0), axis=-1) if len(pts) >= 2 else np.zeros(len(pts))
+
+
 def impact_joint(skeleton, bone: str) -> int:
     """The joint ``settings.impact_bone`` names (a joint name or a bone role)."""
     if bone in skeleton.names:
@@ -108,8 +116,9 @@ class _Search:
     """The reach of one side onto one target, tried with each option (see module doc)."""
 
     def __init__(self, base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops,
-                 target, side, contact, rolemap):
+                 target, side, contact, rolemap, clips=None):
         self.base, self.s, self.plan, self.windows, self.pops = base, s, plan, windows, pops
+        self.clips = clips
         self.target, self.side, self.contact, self.rolemap = target, side, contact, rolemap
         self.arc = "auto" if s.arc is None else tuple(s.arc)
         sk = base.skeleton
@@ -212,6 +221,49 @@ class _Search:
             reach = self.solve(profile, policy)
         return reach
 
+    def release_speed(self, motion: Motion, profile) -> float:
+        """The wrist's peak speed over the release (central differences, per frame) over
+        the same wrist's peak in the source clips (``clips``: walk and reaction as
+        prepared) within ``RELEASE_WINDOW`` frames of the frames feeding the release
+        (docs/design.md §8, "Release"); 0 without clips or a release."""
+        first, stop = profile.release
+        if self.clips is None or stop - first < 2:
+            return 0.0
+        wrist = anatomy.arm_joints(self.base.skeleton, self.side, self.rolemap)[2]
+        win = max(1, int(round(RELEASE_WINDOW * self.base.fps / 30.0)))
+        lo, hi = max(0, first - 1), min(self.base.num_frames, stop + 1)
+        own = _speeds(motion.frames(lo, hi).world_positions()[:, wrist])[first - lo:stop - lo].max()
+        src = self.windows.sources
+        ref = 0.0
+        for clip, cols in zip(self.clips, (src.walk_columns(), src.reaction_columns())):
+            f = cols[first:stop].ravel()
+            f = np.unique(np.round(f[np.isfinite(f)]).astype(np.int64))
+            if len(f) == 0 or clip.num_frames < 2:
+                continue
+            near = np.zeros(clip.num_frames, dtype=bool)
+            for x in f:
+                near[max(0, x - win):min(clip.num_frames, x + win + 1)] = True
+            ref = max(ref, float(_speeds(clip.world_positions()[:, wrist])[near].max()))
+        return float(own / ref) if ref > 0 else 0.0
+
+    def slow_release(self, reach, profile, policy: ReachPolicy, t_reach: int, t_release: int) -> tuple:
+        """``(reach, profile, t_release)``: the release lengthened (up to ``max_release``
+        frames, ``RELEASE_ROUNDS`` rounds) while its wrist outruns the source arm by more
+        than ``RELEASE_AIM`` (:meth:`release_speed`), kept where that helps."""
+        ratio = self.release_speed(reach.motion, profile)
+        for _ in range(RELEASE_ROUNDS):
+            longer = min(int(np.ceil(t_release * ratio / RELEASE_AIM)), self.plan.max_release,
+                         self.base.num_frames - self.plan.release_at)
+            if ratio <= RELEASE_AIM or longer <= t_release:
+                break
+            new_profile = self.profile(t_reach, longer)
+            new = self.solve(new_profile, policy)
+            new_ratio = self.release_speed(new.motion, new_profile)
+            if new_ratio >= ratio:
+                break
+            reach, profile, t_release, ratio = new, new_profile, longer, new_ratio
+        return reach, profile, t_release
+
     def run(self) -> tuple:
         """``(reach, profile, options)``."""
         reach, policy, t_reach, t_release, profile = self.best_option()
@@ -226,6 +278,8 @@ class _Search:
                 longer_pops = self.pop_ratios(longer_profile, longer.motion)
                 if max(longer_pops) < max(pops):
                     t_reach, t_release, profile, reach, pops = t_in, t_out, longer_profile, longer, longer_pops
+        reach, profile, t_release = self.slow_release(reach, profile, policy, t_reach, t_release)
+        pops = self.pop_ratios(profile, reach.motion)
         options = {"swivel": str(policy.swivel), "path": str(policy.path), "reach_frames": t_reach,
                    "release_frames": t_release, "pop_ratio": [float(x) for x in pops],
                    "arm_swing_ratio": self.swing(reach.motion, profile)}
@@ -273,12 +327,12 @@ def _side(base: Motion, s: PainSettings, plan: HandPlan, target, world, rolemap,
 
 
 def _solve(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops, struck_from,
-           rolemap, world) -> Hand:
+           rolemap, world, clips=None) -> Hand:
     bone, point, impact_side, impact_reason = _impact(base, s, rolemap, struck_from)
     target = _reach.impact_target(base, bone, point, world)
     side = _side(base, s, plan, target, world, rolemap, struck_from)
     contact = anatomy.palm_point(base, side, rolemap=rolemap)
-    search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap)
+    search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap, clips)
     reach, profile, options = search.run()
     return Hand(reach, profile, options, bone, point, search.contact, side, impact_side, impact_reason)
 
@@ -291,16 +345,18 @@ def _failure(hand: Hand) -> float:
 
 
 def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops,
-          struck_from: str | None = None) -> Hand:
+          struck_from: str | None = None, clips=None) -> Hand:
     """The palm to the impact point on ``base`` (the body stages) as ``plan`` says;
     ``struck_from`` is the side the blow came from (front, back, left, right), if known.
     With ``hand="auto"`` the hand on the struck side reaches first.  A side of the head
     the arm cannot hold without popping or swinging its elbow round gives way to the
     rear of the head (held by that hand) when that holds better, unless with
-    ``hand="auto"`` the other hand holds that side; the reason says so."""
+    ``hand="auto"`` the other hand holds that side; the reason says so.  ``clips``:
+    ``(walk, reaction)`` as prepared (result skeleton and rate), whose arm the release
+    may not outrun."""
     rolemap = _blend._detect_roles(base.skeleton)
     world = base.forward_kinematics()
-    hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world)
+    hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world, clips)
     lateral = struck_from in ("left", "right") and s.impact_point is None
     if not (lateral and _failure(hand) > 1.0):
         if lateral and s.hand == "auto":
@@ -310,12 +366,12 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
     if s.hand == "auto":
         # the other hand, if it holds the struck side, before giving up the side
         other = "left" if hand.side == "right" else "right"
-        alt = _solve(base, dataclasses.replace(s, hand=other), plan, windows, pops, struck_from, rolemap, world)
+        alt = _solve(base, dataclasses.replace(s, hand=other), plan, windows, pops, struck_from, rolemap, world, clips)
         if _failure(alt) <= 1.0:
             why = (f"the blow came from the {struck_from}; the {other} hand holds it (the {hand.side} arm's elbow "
                    f"would swing or pop holding that side)")
             return dataclasses.replace(alt, impact_reason=why)
-    rear = _solve(base, dataclasses.replace(s, hand=hand.side), plan, windows, pops, None, rolemap, world)
+    rear = _solve(base, dataclasses.replace(s, hand=hand.side), plan, windows, pops, None, rolemap, world, clips)
     if _failure(rear) < _failure(hand):
         why = (f"the blow came from the {struck_from}, but the {hand.side} arm cannot hold that side smoothly "
                f"(its elbow swings or pops): the rear of the head")
