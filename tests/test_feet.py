@@ -225,3 +225,38 @@ def test_planted_feet_bend_the_knee_not_a_shin_segment():
     assert {sk.names[j] for j in np.nonzero(changed)[0]} <= {"LeftHip", "LeftKnee", "LeftAnkle", "RightHip",
                                                              "RightKnee", "RightAnkle"}
     assert changed[sk.index("LeftKnee")] or changed[sk.index("RightKnee")]
+
+
+def test_a_dragged_foot_steps_from_rest_and_lands_where_the_blend_is():
+    """A planted foot that a blend drags at a steady speed (1 cm a frame) is held still,
+    then steps: the step leaves the held spot at rest (no jump to the blend's speed) and
+    lands on the blend's foot (offset zero), lifted on an arc that starts and ends flat."""
+    from painanim.pipeline import feet
+
+    n, v, step = 40, 0.01, 9
+    excess = np.zeros((n, 4))
+    excess[:, 0] = v
+    out, held, arc = feet._offsets(np.ones(n, dtype=bool), excess, 6, reach=0.08, step=step)
+    world = np.arange(n) * v + out[:, 0]          # the blend's foot plus the offset
+    t = int(np.argmax(~held))
+    assert t > 0 and not held[t:t + step].any() and held[t + step]
+    np.testing.assert_allclose(np.diff(world[:t]), 0.0, atol=1e-12)     # held still
+    assert abs(world[t] - world[t - 1]) < 0.3 * v     # the step starts at rest (not at the blend's 1 cm a frame)
+    assert abs(out[t + step, 0]) < 1e-12 and abs(out[t + step - 1, 0]) < 0.1 * v * step
+    assert np.all(np.diff(world[t - 1:t + step + 1]) >= -1e-12)          # forward only
+    assert arc[t] < 0.15 and arc[t + step - 1] < 0.15 and arc.max() > 0.9
+
+
+def test_a_landed_foot_keeps_its_own_clips_height_at_the_walk_off():
+    """The LaFAN1 fall take stands in the last hurt pose on ankles about 3 cm lower than the
+    Bandai walk's planted ones: at the walk-off a foot that only the hurt pose plants is held
+    at that pose's planted height (the blend of the two), not lifted to the walk's."""
+    from painanim import pipeline
+
+    walk = _walk("bandai_normal", None)
+    r = pipeline.make_it_hurt(walk, space.to_blender(read_clip("lafan1/fallAndGetUp3_subject1.bvh")))
+    _, first, _ = r.stage("lower_return")
+    z = contacts.foot_points(r.base_motion)[first - 3:first + 7, :, 2]      # 0.33 s around it
+    rise = np.abs(z - z[0]).max()
+    scale = r.motion.figure_height() / 1.7
+    assert rise < 0.015 * scale, f"a foot point moves {100 * rise:.1f} cm up or down as the walk-off starts"

@@ -26,11 +26,12 @@ takes that out:
   it is, the offset does not change (and is zero if the stance started there).  Its
   height and tilt are the sources' (both clips stand on one floor): a foot planted in
   every clip is put at their pivot height and foot pitch, a landed one is raised to its
-  planted height if the blend sinks it.
+  planted height (the feeding clips' own, mixed by their share: two rigs' ankles stand
+  at different heights on one floor) if the blend sinks it.
 - *Steps:* a planted foot left more than ``STEP_REACH`` from where the blend puts it
   steps there instead of being dragged or stretching the leg: over ``STEP_SECONDS`` it
-  is free, its offset easing to zero along an arc ``STEP_HEIGHT`` high; then it is
-  planted afresh.
+  is free, leaving the held spot at rest (the offset that holds it, eased out) along an
+  arc ``STEP_HEIGHT`` high that starts and ends flat; then it is planted afresh.
 - *Continuity:* when the foot lifts, the offset eases out to zero over
   ``EASE_SECONDS`` (a foot that lands again before that carries the rest on); height
   and tilt ease out after a lift and in before a landing.
@@ -159,13 +160,21 @@ def _wrap(a):
 
 def _column_weights(columns: list) -> np.ndarray:
     """``(C, F)`` each column's share of a result frame: 1 where it alone feeds the legs;
-    where several do (a blend), the one whose run began last ramps in linearly across
+    where several do (a blend), the one that began last (became fed, or jumped to frames
+    that follow none of its clip's frames of the frame before) ramps in linearly across
     the overlap and the others share the rest (the blend curves are not known here; a
     ramp is near enough for where a foot should be)."""
     fed = np.array([np.isfinite(frames) for _, frames in columns])
     C, F = fed.shape
     idx = np.arange(F)
-    began = np.array([np.maximum.accumulate(np.where(f & ~np.concatenate(([False], f[:-1])), idx, -1)) for f in fed])
+    began = np.zeros((C, F), dtype=np.int64)
+    for c, (clip, frames) in enumerate(columns):
+        go_on = np.zeros(F, dtype=bool)
+        for other, before in columns:
+            if other is clip:
+                step = frames[1:] - before[:-1]
+                go_on[1:] |= np.isfinite(step) & (step >= -0.5) & (step <= 3.5)
+        began[c] = np.maximum.accumulate(np.where(fed[c] & ~go_on, idx, -1))
     out = fed.astype(float)
     count = fed.sum(axis=0)
     for a, b in zip(*runs(count > 1)):
@@ -181,16 +190,17 @@ def _column_weights(columns: list) -> np.ndarray:
 
 def _source_steps(columns: list, yaw: np.ndarray, up: np.ndarray) -> tuple:
     """What the clips feeding the legs do with each foot, averaged over them
-    (:func:`_column_weights`), per result frame: ``(steps, turns, heights, pitches)``.  ``steps`` ``(F, 2, 2, 3)`` each
-    pivot's step into the frame, turned by the heading from the clip to the result;
-    ``turns`` ``(F, 2)`` the step of each foot's heading (:func:`_foot_angles`); a
+    (:func:`_column_weights`), per result frame: ``(steps, turns, heights, pitches,
+    rest)``.  ``steps`` ``(F, 2, 2, 3)`` each pivot's step into the frame, turned by the
+    heading from the clip to the result; ``turns`` ``(F, 2)`` the step of each foot's heading (:func:`_foot_angles`); a
     source frame following the previous result frame's (0 to 3 frames on) steps from
     it, any other (a jump) takes the clip's own step into it.  ``heights`` ``(F, 2, 2)``
     the pivots' heights along ``up`` and ``pitches`` ``(F, 2)`` each foot's elevation in
-    those source frames (NaN where no clip feeds the frame)."""
+    those source frames, ``rest`` ``(F, 2, 2)`` the clips' planted pivot heights
+    (:func:`_rest`) (NaN where no clip feeds the frame)."""
     n = len(yaw)
     total, turns = np.zeros((n, 2, 2, 3)), np.zeros((n, 2))
-    height, pitch = np.zeros((n, 2, 2)), np.zeros((n, 2))
+    height, pitch, rest = np.zeros((n, 2, 2)), np.zeros((n, 2)), np.zeros((n, 2, 2))
     weights = _column_weights(columns) if columns else np.zeros((0, n))
     for (clip, frames), w in zip(columns, weights):
         ok = np.isfinite(frames)
@@ -209,8 +219,16 @@ def _source_steps(columns: list, yaw: np.ndarray, up: np.ndarray) -> tuple:
         turns += w[:, None] * np.where(ok[:, None] & flat, _wrap(f_yaw[cur] - f_yaw[back]), 0.0)
         height += w[:, None, None] * np.where(ok[:, None, None], clip.points[cur] @ up, 0.0)
         pitch += w[:, None] * np.where(ok[:, None], f_pitch[cur], 0.0)
+        rest += w[:, None, None] * np.where(ok[:, None, None], _rest(clip.contacts), 0.0)
     fed = weights.sum(axis=0) > 0 if len(weights) else np.zeros(n, dtype=bool)
-    return total, turns, np.where(fed[:, None, None], height, np.nan), np.where(fed[:, None], pitch, np.nan)
+    nan = lambda x: np.where(fed.reshape((n,) + (1,) * (x.ndim - 1)), x, np.nan)  # noqa: E731
+    return total, turns, nan(height), nan(pitch), nan(rest)
+
+
+def _rest(c: contacts.FootContacts) -> np.ndarray:
+    """``(2, 2)`` each foot's planted (heel, toe) heights in a clip (the heel's for a
+    foot without a toe joint)."""
+    return c.floor + np.where(np.isfinite(c.levels), c.levels, c.levels[:, :1])
 
 
 def _levels(planted: np.ndarray, gap: np.ndarray, ease: int) -> np.ndarray:
@@ -244,7 +262,7 @@ def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int, reach: float = 
     arc = np.zeros(n)
     fade = 1.0 - curves.curve("ease_in_out", np.arange(1, ease + 1) / (ease + 1))
     swing = 1.0 - curves.curve("ease_in_out", np.arange(1, step + 1) / (step + 1))
-    lift = np.sin(np.pi * np.arange(1, step + 1) / (step + 1))
+    lift = (1.0 - np.cos(2.0 * np.pi * np.arange(1, step + 1) / (step + 1))) / 2.0
     carry = np.zeros(excess.shape[1:])
     last_end = None
     for start, stop in zip(*runs(planted)):
@@ -264,12 +282,14 @@ def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int, reach: float = 
                 break
             t = pos + int(far[0])
             out[pos:t] = run[:t - pos]
-            start_value = out[t - 1] if t > pos else carry
             m = min(step, stop - t)
-            out[t:t + m] = start_value * swing[:m, None]
+            # the step leaves the held spot for where the blend puts the foot, which
+            # goes on moving: the offset that holds it there, eased out (the foot starts
+            # at rest, not at the blend's speed)
+            out[t:t + m] = run[t - pos:t - pos + m] * swing[:m, None]
             held[t:t + m] = False
             arc[t:t + m] = lift[:m]
-            carry = start_value * swing[m - 1] if m < step else np.zeros_like(carry)
+            carry = out[t + m - 1] if m < step else np.zeros_like(carry)
             pos = t + m
         last_end = stop
     if last_end is not None:
@@ -390,23 +410,26 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
     up, u = part.up_vector, part.up_index
     unit = part.figure_height() / 1.7
     f_yaw, f_pitch = _foot_angles(pts, up)
-    steps, turns, heights, pitches = _source_steps(columns, anatomy.heading(part, world=world), up)
+    steps, turns, heights, pitches, rest = _source_steps(columns, anatomy.heading(part, world=world), up)
     excess = np.zeros(pts.shape[:3] + (4,))                    # per pivot: a step along the ground, a turn
     excess[1:, :, :, :3] = np.diff(pts, axis=0) - steps[1:]
     excess[..., u] = 0.0
     # a foot's heading is only read off a foot that lies along the ground (not one on its tip)
     flat = np.abs(f_pitch) < np.radians(STEEP_DEGREES)
     excess[1:, :, :, 3] = np.where(flat[1:] & flat[:-1], _wrap(np.diff(f_yaw, axis=0)) - turns[1:], 0.0)[:, :, None]
-    rest = c.floor + np.where(np.isfinite(c.levels), c.levels, c.levels[:, :1])   # (2, 2) planted heights
+    rest = np.where(np.isfinite(rest), rest, _rest(c))         # (F, 2, 2) the feeding clips' planted heights
     z = pts[..., u]
-    low = np.stack((z[..., 0], np.minimum(z[..., 1], _tip_heights(part, world, c, z[..., 1]))), axis=-1) \
-        < rest + LAND_HEIGHT * unit
+    lowest = np.stack((z[..., 0], np.minimum(z[..., 1], _tip_heights(part, world, c, z[..., 1]))), axis=-1)
+    low = lowest < rest + LAND_HEIGHT * unit
     slow = (np.linalg.norm(np.gradient(pts, axis=0), axis=-1) * part.fps < contacts.CONTACT_SPEED * unit
             if part.num_frames > 1 else np.ones(z.shape, dtype=bool))
     every = np.stack(planted, axis=-1)
     # planted in every clip: at the clips' height and tilt; landed (some clip plants it,
     # or it rests there slowly): raised to its planted height if below it, tilted as blended
-    gaps = np.where(every, heights - z, np.maximum(rest - z, 0.0))
+    # (on its heel, raised so that neither the heel nor the toe is below its own)
+    sunk = np.maximum(rest - lowest, 0.0)
+    sunk[..., 0] = sunk.max(axis=-1)
+    gaps = np.where(every, heights - z, sunk)
     pitch_gaps = np.where(every.all(axis=-1), pitches - f_pitch, np.nan)
     down = [every[..., k] | (low[..., k] & (maybe[k] | slow[..., k])) for k in range(2)]
     reach, step = STEP_REACH * unit, max(1, int(round(STEP_SECONDS * part.fps)))
