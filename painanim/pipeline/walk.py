@@ -29,6 +29,7 @@ FORWARD_DEGREES = 30.0      # forward walking: the travel within this of the fac
 TURN_DEGREES_PER_SECOND = 45.0  # ...and the heading (over 1 s) turning slower than this
 HEADING_SECONDS = 1.0       # the heading of a walk is its facing averaged over this (a gait cycle)
 MIN_FORWARD_SECONDS = 1.6   # a forward stretch shorter than this (two gait cycles) is not used
+SMOOTH_SHARE = 1.1          # the approach shifts to the first step whose blend peaks within this of the smoothest
 
 
 def ground_velocity(W: Motion, seconds: float = 0.5, world=None) -> np.ndarray:
@@ -172,6 +173,56 @@ def walk_source(W: Motion, first: int, last: int, num_frames: int, curve: str, c
     motion = concat(pieces)
     src = np.concatenate(srcs)
     return motion.frames(0, num_frames), src[:num_frames]
+
+
+def smoothest_start(W: Motion, first: int, last: int, cycle, curve: str, n_before: int, reaction: Motion,
+                    frame: int, t_b: int, align: str = "ground") -> int:
+    """The walk frame to play ``n_before`` frames from before blending into ``reaction``
+    at ``frame`` over ``t_b`` frames: ``first`` shifted by less than a gait cycle (the
+    cycle's length, at most ``WALK_CYCLE_SECONDS`` and a half) to the first shift whose
+    blend (two frames either side) peaks, in joint acceleration, within ``SMOOTH_SHARE``
+    of the smoothest shift's: the walk stays as near its steady start as that allows
+    (the peak is flat around its minimum, and a start further on replays more of the
+    gait cycle within the approach).  The candidate blends are made at once, aligned as
+    :func:`blend.alignment` aligns.  A walk blended
+    at the wrong step swings its moving foot across to where the reaction's foot stands
+    within the blend; at the matching step the feet are where the reaction's are
+    (docs/design.md §2).  Does not mutate its inputs."""
+    t_b = int(t_b)
+    if t_b < 2 or n_before < 2:
+        return first
+    span = int(round(1.5 * WALK_CYCLE_SECONDS * W.fps))
+    if cycle is not None:   # walk_source plays from a frame at least a jump's blend before b
+        a, b = cycle
+        span = min(span, b - a, b - max(2, min(int(round(WALK_JUMP_SECONDS * W.fps)), b - a)) - first)
+    if span < 2:
+        return first
+    walk, _ = walk_source(W, first, last, n_before + t_b + span + 2, curve, cycle)
+    walk = walk.frames(n_before - 2)
+    n = t_b + 4
+    into = reaction.take(np.clip(np.arange(frame - 2, frame - 2 + n), 0, reaction.num_frames - 1))
+    ww, wr = walk.forward_kinematics(), into.forward_kinematics()
+    pw, pr = ww[0], wr[0]
+    k = np.arange(span)
+    h, up = reaction.hips_index(), W.up_vector
+    pivot, target = pr[2, h], pw[k + 2, h]          # aligned on the blend's first frame
+    turn = np.zeros(span)
+    if align == "ground":
+        turn = anatomy.heading(walk, world=ww)[k + 2] - anatomy.heading(into, world=wr)[2]
+    offset = target - pivot
+    if align == "ground":
+        offset -= (offset @ up)[:, None] * up
+    elif align == "none":
+        offset[:] = 0.0
+    rep = np.repeat(k, n)
+    move = _blend.Alignment(_blend.yaw(walk, turn[rep]), pivot, offset[rep])
+    frames = (k[:, None] + np.arange(n)[None]).ravel()
+    moved = _blend.transform_root(into.take(np.tile(np.arange(n), span)), move)
+    r = np.concatenate(([0.0, 0.0], curves.ratio(curve, t_b), [1.0, 1.0]))
+    mix = _blend.blend_postures(walk.take(frames), moved, np.tile(r, span), root_joint=h)
+    p = mix.world_positions().reshape((span, n) + pw.shape[1:])
+    acc = np.linalg.norm(p[:, 2:] - 2.0 * p[:, 1:-1] + p[:, :-2], axis=-1).max(axis=(1, 2))
+    return first + int(np.argmax(acc <= SMOOTH_SHARE * acc.min()))
 
 
 def restart_times(num_frames: int, ramp: int, curve: str) -> np.ndarray:

@@ -25,6 +25,7 @@ import numpy as np
 from .. import blend as _blend
 from .. import curves, quat, resample
 from ..motion import Motion
+from . import approach as _approach
 from .alive import living_hold
 from .context import Context, StagePart
 from .sources import SourceFrames
@@ -122,7 +123,7 @@ def _turn(ctx: Context, aligned: Motion) -> np.ndarray:
         return np.zeros(n)
     # The approach's heading at the hit, over a whole window (the walk as it would go on).
     half = int(round(HEADING_SECONDS * ctx.fps / 2.0))
-    approach, _ = walk_source(ctx.walk, rg.walk_start, rg.walk_last, sch.approach + half, s.blend_curve,
+    approach, _ = walk_source(ctx.walk, _approach.start(ctx), rg.walk_last, sch.approach + half, s.blend_curve,
                               rg.walk_cycle)
     goal = walk_heading(approach)[sch.approach - 1]
     own = walk_heading(aligned)
