@@ -9,8 +9,10 @@ and CMU units alike; speeds and accelerations are per second.  Definitions:
   a foot point is within ``STANCE_BAND`` of its low level (its 5th-percentile height over
   the frames measured) and its 3-D speed is below ``STANCE_SPEED``.
 * **Slide**: the largest horizontal distance between two frames of one stance of one
-  point.  **Glide**: per frame, the horizontal speed of the most planted foot point (the
-  slowest one in stance); the stage's figure is its mean over the frames with a stance.
+  point; over the limit when more than ``SLIDE_TIE`` beyond it (a stage that plays its
+  source's frames measures their slide again, equal but for rounding).  **Glide**: per
+  frame, the horizontal speed of the most planted foot point (the slowest one in stance);
+  the stage's figure is its mean over the frames with a stance.
 * **Floor**: the median over stance frames of the lowest foot point in stance, per stage,
   minus the reaction clip's own floor measured the same way (``floor``); ``floor_lowest``
   the deepest such frame, likewise.  Limit ``FLOOR_LIMIT`` from the reaction's floor, or
@@ -71,6 +73,7 @@ STANCE_BAND = 0.03       # m, 1.7 m body
 STANCE_SPEED = 0.4       # m/s
 FLOOR_LIMIT = 0.015      # m
 SLIDE_LIMIT = 0.02       # m (or the source's own)
+SLIDE_TIE = 1e-4         # m: a stage playing its source's frames measures their slide to rounding
 GLIDE_LIMIT = 1.2        # x the source's
 HEAD_RADIUS = 0.085      # m
 TORSO_RADIUS = 0.10      # m
@@ -631,7 +634,7 @@ def over_limit(q: Quality) -> list:
         if st.floor is not None and ((abs(st.floor) > lim and (own is None or abs(st.floor - own) > lim))
                                      or st.floor_lowest < min(-lim, (st.source_floor_lowest or 0.0) - lim)):
             bad.append(f"floor:{st.stage}")
-        if st.slide > max(SLIDE_LIMIT * u, st.source_slide or 0.0):
+        if st.slide > max(SLIDE_LIMIT * u, st.source_slide or 0.0) + SLIDE_TIE * u:
             bad.append(f"slide:{st.stage}")
         if st.source_glide is not None and st.glide > GLIDE_LIMIT * st.source_glide:
             bad.append(f"glide:{st.stage}")

@@ -1,6 +1,8 @@
 """The animator's-eye figures (painanim.quality, docs/design.md §8) on real clips: each
 figure reacts to the defect it names, by the amount put in, and the report carries them."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from clips import read_clip
@@ -167,3 +169,17 @@ def test_stance_runs_and_windows_equal_the_frame_by_frame_rules():
         for x in np.unique(np.round(frames[np.isfinite(frames)]).astype(int)):
             mask[max(0, x - 8):max(0, min(300, x + 9))] = True
         assert Q._near(values, frames, 8) == (values[mask].max() if mask.any() else 0.0)
+
+
+def test_a_stage_sliding_as_its_source_is_not_over_the_limit(result):
+    """A stage that plays its source's frames measures the source's slide again, equal but
+    for rounding: that tie is within the limit; a millimetre beyond the source is not."""
+    q = result.report.quality
+    u = q.unit_scale
+    st = q.stages[0]
+    src = max(Q.SLIDE_LIMIT * u, 0.05 * u)
+    tie = dataclasses.replace(st, slide=src * (1.0 + 1e-15), source_slide=src)
+    over = dataclasses.replace(st, slide=src + 0.001 * u, source_slide=src)
+    for stage, flagged in ((tie, False), (over, True)):
+        bad = Q.over_limit(dataclasses.replace(q, stages=[stage] + list(q.stages[1:])))
+        assert (f"slide:{st.stage}" in bad) == flagged
