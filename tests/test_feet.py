@@ -260,3 +260,26 @@ def test_a_landed_foot_keeps_its_own_clips_height_at_the_walk_off():
     rise = np.abs(z - z[0]).max()
     scale = r.motion.figure_height() / 1.7
     assert rise < 0.015 * scale, f"a foot point moves {100 * rise:.1f} cm up or down as the walk-off starts"
+
+
+def test_a_target_on_the_ankle_gives_the_leg_back_as_it_is():
+    """The leg IK asked to put the ankle where it is returns the leg as it is, within a few
+    millimetres where a nearly straight leg bends out of its thigh's hinge (the seated
+    boxer's knees, bent outside that hinge, moved up to 4.6 cm: a knee jump wherever the
+    pass started or stopped)."""
+    from painanim import pipeline
+    from painanim.pipeline import feet
+    from painanim.reach import elbow_hinge
+    from painanim.settings import PainSettings
+
+    walk = space.to_blender(read_clip(WALKS["bandai_exhausted"]))
+    r = pipeline.make_it_hurt(walk, space.to_blender(read_clip(BOXING)), PainSettings(feet="blended"))
+    m = r.base_motion
+    world = m.forward_kinematics()
+    rot = m.rotations.copy()
+    idx = np.arange(m.num_frames)
+    for leg in feet._legs(m, contacts.foot_contacts(r.extras["walk"])):
+        feet._solve_leg(rot, world, m.skeleton.parents, leg, world[0][:, leg[2]], idx, elbow_hinge(m, leg, world),
+                        world[1][:, leg[2]])
+    moved = np.linalg.norm(m.replace(rotations=rot).world_positions() - world[0], axis=-1).max()
+    assert moved < 0.01 * m.figure_height() / 1.7, f"a joint moved {100 * moved:.2f} cm"

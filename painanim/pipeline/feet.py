@@ -23,7 +23,9 @@ takes that out:
   clip, mixed over the clips by their share of the frame (:func:`_column_weights`).
   What the result adds on top (the blend's slide, and its swivel of the foot about the
   up axis) is summed into an offset of the whole foot; where the result is one clip as
-  it is, the offset does not change (and is zero if the stance started there).  Its
+  it is, the offset does not change (and is zero if the stance started there).  A foot
+  that both runs of one clip blended into each other plant (a jump of the walk's loop)
+  stays put through the blend (their own small drifts, mixed, would add up).  Its
   height and tilt are the sources' (both clips stand on one floor): a foot planted in
   every clip is put at their pivot height and foot pitch, a landed one is raised to its
   planted height (the feeding clips' own, mixed by their share: two rigs' ankles stand
@@ -31,7 +33,10 @@ takes that out:
 - *Steps:* a planted foot left more than ``STEP_REACH`` from where the blend puts it
   steps there instead of being dragged or stretching the leg: over ``STEP_SECONDS`` it
   is free, leaving the held spot at rest (the offset that holds it, eased out) along an
-  arc ``STEP_HEIGHT`` high that starts and ends flat; then it is planted afresh.
+  arc ``STEP_HEIGHT`` high that starts and ends flat; then it is planted afresh.  Away
+  from the walk one foot steps at a time (not while the other is off the floor).
+  ``SETTLE_SECONDS`` before the window ends, a foot held more than ``SETTLE_REACH`` off
+  steps back, so the offsets are gone before they ease out.
 - *Continuity:* when the foot lifts, the offset eases out to zero over
   ``EASE_SECONDS`` (a foot that lands again before that carries the rest on); height
   and tilt ease out after a lift and in before a landing.
@@ -43,9 +48,12 @@ takes that out:
   solver (:func:`painanim.ik.two_bone_ik`) to put the ankle on the offset ankle, the
   knee bending about its own hinge (fixed in the thigh, :func:`painanim.reach.elbow_hinge`)
   towards the side that hinge gives (so a straight leg does not swivel), the reach
-  soft-clamped below full extension (``KNEE_SOFTNESS``); the foot takes the turned and
-  tilted world rotation.  Rotations only: bone lengths and the root are untouched, and
-  every frame without an offset is left exactly as it was.
+  soft-clamped below full extension (``KNEE_SOFTNESS``); as the offset nears zero (within
+  ``KEEP_REACH`` of the leg's length) a bent leg turns to its own plane and the soft reach
+  to its own straightness, so a zero offset gives the leg back as it is and the pass
+  starts and stops without a jump of the knee.  The foot takes the turned and tilted
+  world rotation.  Rotations only: bone lengths and the root are untouched, and every
+  frame without an offset is left exactly as it was.
 """
 
 from __future__ import annotations
@@ -68,6 +76,9 @@ STEP_SECONDS = 0.3      # ... over this time
 STEP_HEIGHT = 0.04      # m: how high the foot lifts in that step
 STEEP_DEGREES = 45.0    # a foot steeper than this has no heading to keep
 KNEE_SOFTNESS = 0.03    # the legs' soft reach starts this share of full extension short of it
+SETTLE_REACH = 0.01     # m (1.7 m body): a foot held this far off the body's steps before the window ends
+SETTLE_SECONDS = 0.5    # ... landing this long before the end
+KEEP_REACH = 0.02       # a foot moved this share of the leg's length gets the legs' soft reach in full
 WALK_LEGS_STAGES = ("lower_return", "return")   # the legs there are the walk's alone
 PLANTED_STAGES = ("lower_return", "return")   # where the blends make feet slide: the walk-off
 
@@ -248,7 +259,8 @@ def _levels(planted: np.ndarray, gap: np.ndarray, ease: int) -> np.ndarray:
     return np.where(has, g, before + after)
 
 
-def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int, reach: float = np.inf, step: int = 1) -> tuple:
+def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int, reach: float = np.inf, step: int = 1,
+             settle=None, busy=None) -> tuple:
     """``(offset, held, arc)`` of one foot.  ``offset`` ``(F, K)`` (``excess`` ``(F, K)``:
     a step along the ground, a turn): minus the excess summed over each planted run (the
     run's first frame adds none), eased out to zero over ``ease`` frames after it.  A
@@ -276,11 +288,21 @@ def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int, reach: float = 
             steps = excess[pos:stop].copy()
             steps[0] = 0.0
             run = carry - np.cumsum(steps, axis=0)
-            far = np.nonzero(np.linalg.norm(run[:, :3], axis=-1) > reach)[0]
+            off = np.linalg.norm(run[:, :3], axis=-1)
+            far = off > reach
+            if settle is not None:      # (frames (F,) bool, how far): there a foot held this far off steps
+                far |= settle[0][pos:stop] & (off > settle[1])
+            far = np.nonzero(far)[0]
             if not len(far):
                 out[pos:stop], carry = run, run[-1]
                 break
             t = pos + int(far[0])
+            if busy is not None:        # (F,) bool: no step starts there (the other foot is off the floor)
+                free = np.nonzero(~busy[t:stop])[0]
+                if not len(free):
+                    out[pos:stop], carry = run, run[-1]
+                    break
+                t += int(free[0])
             out[pos:t] = run[:t - pos]
             m = min(step, stop - t)
             # the step leaves the held spot for where the blend puts the foot, which
@@ -339,23 +361,35 @@ def _legs(motion: Motion, c: contacts.FootContacts) -> list:
 def _solve_leg(rotations, world, parents, leg, target, idx, hinge, foot) -> None:
     """Turn ``leg`` (thigh, shin, ankle) on frames ``idx`` so the ankle goes to
     ``target`` and the foot takes the world rotation ``foot``; writes into
-    ``rotations``."""
+    ``rotations``.  ``hinge`` ``(F, 3)``: the knee's axis fixed in the thigh."""
     t, s, a = leg
     pos, rot = world
-    sk_parents = parents
-    # the knee's side from the hinge (fixed in the thigh), not from the knee itself: on a
-    # straight leg the knee lies on the hip-ankle line and would swivel at random
-    along = target - pos[idx, t]
+    hip, knee, ankle = pos[idx, t], pos[idx, s], pos[idx, a]
+    # the knee bends about the hinge fixed in the thigh, to the side it gives (a straight
+    # leg has no plane of its own and would swivel at random); as the target nears the
+    # ankle, a bent leg turns to its own plane and soft reach, so that a target on the
+    # ankle gives the leg back as it is (no jump where the pass starts or stops)
+    legs = np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1)
+    keep = 1.0 - np.clip(np.linalg.norm(target - ankle, axis=-1) / (KEEP_REACH * legs), 0.0, 1.0)
+    own = np.cross(knee - hip, ankle - knee)
+    sin_bend = np.linalg.norm(own, axis=-1) / np.maximum(
+        np.linalg.norm(knee - hip, axis=-1) * np.linalg.norm(ankle - knee, axis=-1), 1e-300)
+    w = (keep * np.clip((np.degrees(np.arcsin(np.clip(sin_bend, 0.0, 1.0))) - 2.0) / 8.0, 0.0, 1.0))[:, None]
+    own = np.where(np.sum(own * hinge[idx], axis=-1, keepdims=True) < 0.0, -own, own)
+    own /= np.maximum(np.linalg.norm(own, axis=-1, keepdims=True), 1e-300)
+    axis = w * own + (1.0 - w) * hinge[idx]
+    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-300)
+    along = target - hip
     along /= np.maximum(np.linalg.norm(along, axis=-1, keepdims=True), 1e-300)
-    pole = pos[idx, s] + np.cross(along, hinge[idx]) * np.linalg.norm(pos[idx, s] - pos[idx, t], axis=-1)[:, None]
-    sol = two_bone_ik(pos[idx, t], pos[idx, s], pos[idx, a], target, pole=pole, hinge=hinge[idx],
-                      softness=KNEE_SOFTNESS)
-    pt = sk_parents[t]
+    side = knee + np.cross(along, hinge[idx]) * np.linalg.norm(knee - hip, axis=-1)[:, None]
+    pole = w * knee + (1.0 - w) * side
+    sol = two_bone_ik(hip, knee, ankle, target, pole=pole, hinge=axis, softness=KNEE_SOFTNESS, source_start=keep)
+    pt = parents[t]
     g_pt = rot[idx, pt] if pt >= 0 else quat.identity((len(idx),))
     rotations[idx, t] = quat.normalize(quat.mul(quat.conjugate(g_pt), quat.mul(sol.q_root, rot[idx, t])))
-    rotations[idx, s] = quat.normalize(quat.mul(quat.conjugate(rot[idx, sk_parents[s]]),
+    rotations[idx, s] = quat.normalize(quat.mul(quat.conjugate(rot[idx, parents[s]]),
                                                 quat.mul(sol.q_mid, rot[idx, s])))
-    new_parent = quat.mul(sol.q_root, quat.mul(sol.q_mid, rot[idx, sk_parents[a]]))
+    new_parent = quat.mul(sol.q_root, quat.mul(sol.q_mid, rot[idx, parents[a]]))
     rotations[idx, a] = quat.normalize(quat.mul(quat.conjugate(new_parent), foot))
 
 
@@ -389,6 +423,26 @@ def plant_feet(body: Motion, sources: SourceFrames, stages, walk: Motion, reacti
     return PlantedFeet(body.replace(rotations=rotations), held[0], held[1], offset)
 
 
+def _two_runs(columns, n: int) -> np.ndarray:
+    """``(n,)`` bool: frames blending two runs of one clip (a loop's transition)."""
+    out = np.zeros(n, dtype=bool)
+    for i, (clip, frames) in enumerate(columns):
+        for other, more in columns[i + 1:]:
+            if other is clip:
+                out |= np.isfinite(frames) & np.isfinite(more)
+    return out
+
+
+def _settle(window: np.ndarray, before: int) -> np.ndarray:
+    """``(F,)`` bool: the frame ``before`` frames ahead of the window's end (where a held
+    foot steps so that it has landed where the body has it before the offsets ease out)."""
+    out = np.zeros(len(window), dtype=bool)
+    for a, b in zip(*runs(window > 0)):
+        if window[b - 1] < 1.0:        # the window eases out there
+            out[max(a, b - before)] = True
+    return out
+
+
 def _tip_heights(part: Motion, world, c: contacts.FootContacts, toe_heights: np.ndarray) -> np.ndarray:
     """``(F, 2)`` height of each toe's tip (its End Site), else of the toe joint
     (``toe_heights``)."""
@@ -412,7 +466,11 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
     f_yaw, f_pitch = _foot_angles(pts, up)
     steps, turns, heights, pitches, rest = _source_steps(columns, anatomy.heading(part, world=world), up)
     excess = np.zeros(pts.shape[:3] + (4,))                    # per pivot: a step along the ground, a turn
-    excess[1:, :, :, :3] = np.diff(pts, axis=0) - steps[1:]
+    every = np.stack(planted, axis=-1)
+    # a foot that every clip of a blend plants stays put through the blend (the clips'
+    # own small drifts, mixed, would add up over a stance longer than any of theirs)
+    still = _two_runs(columns, part.num_frames)[:, None, None] & every
+    excess[1:, :, :, :3] = np.diff(pts, axis=0) - np.where(still[1:, ..., None], 0.0, steps[1:])
     excess[..., u] = 0.0
     # a foot's heading is only read off a foot that lies along the ground (not one on its tip)
     flat = np.abs(f_pitch) < np.radians(STEEP_DEGREES)
@@ -423,7 +481,6 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
     low = lowest < rest + LAND_HEIGHT * unit
     slow = (np.linalg.norm(np.gradient(pts, axis=0), axis=-1) * part.fps < contacts.CONTACT_SPEED * unit
             if part.num_frames > 1 else np.ones(z.shape, dtype=bool))
-    every = np.stack(planted, axis=-1)
     # planted in every clip: at the clips' height and tilt; landed (some clip plants it,
     # or it rests there slowly): raised to its planted height if below it, tilted as blended
     # (on its heel, raised so that neither the heel nor the toe is below its own)
@@ -435,10 +492,17 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
     reach, step = STEP_REACH * unit, max(1, int(round(STEP_SECONDS * part.fps)))
     move, tilt = np.zeros((part.num_frames, 2, 4)), np.zeros((part.num_frames, 2))
     heel, held = np.zeros((part.num_frames, 2), dtype=bool), np.zeros((part.num_frames, 2), dtype=bool)
+    settle = _settle(window, step + int(round(SETTLE_SECONDS * part.fps))), SETTLE_REACH * unit
+    walking = np.zeros(part.num_frames, dtype=bool)         # the walk feeds the legs (its own steps)
+    for _, frames in columns[:2]:                            # the walk's columns (:func:`_columns`)
+        walking |= np.isfinite(frames)
     for side in range(2):
         on_heel = down[0][:, side]
+        # one foot steps at a time: not while the other is off the floor in the clips (the
+        # first) or not held (the second)
+        busy = (~(down[0][:, 1] | down[1][:, 1]) if side == 0 else ~held[:, 0]) & ~walking
         move[:, side], held[:, side], arc = _offsets(on_heel | down[1][:, side], np.where(
-            on_heel[:, None], excess[:, side, 0], excess[:, side, 1]), ease, reach, step)
+            on_heel[:, None], excess[:, side, 0], excess[:, side, 1]), ease, reach, step, settle, busy)
         heel[:, side] = on_heel & held[:, side]
         move[:, side, u] = (_levels(held[:, side], np.where(heel[:, side], gaps[:, side, 0], gaps[:, side, 1]), ease)
                             + STEP_HEIGHT * unit * arc)
