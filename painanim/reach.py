@@ -42,6 +42,7 @@ No function here mutates its inputs.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from enum import StrEnum
@@ -49,6 +50,7 @@ from enum import StrEnum
 import numpy as np
 
 from . import anatomy, curves, quat
+from .body import UPPER_ARM_FROM, segment_distance
 from .ik import DEFAULT_SOFTNESS, two_bone_ik
 from .motion import Motion, forward_kinematics, partial_forward_kinematics
 from .vectors import any_perpendicular, fill_invalid, norm, unit
@@ -388,6 +390,180 @@ def _carried_pole(a, b, end, want, hinge, via, ramp) -> np.ndarray:
     return a + v * norm(b - a)[:, None]
 
 
+# -- the head (docs/design.md §4) -----------------------------------------------------------------
+
+HEAD_SWIVELS = 24          # swivels about the shoulder-palm axis all round, a quarter either way tried
+HEAD_SWIVEL_SECONDS = 0.3  # the swivel eases in and out over about four times this
+
+
+@dataclass(frozen=True)
+class HeadRoom:
+    """The head the reaching arm keeps out of (:func:`reach_hand`'s ``head``): sphere
+    ``centre`` ``(F, 3)`` world positions and ``radius`` (with any margin), the hand's
+    ``tip`` (wrist to fingertip in the hand's frame, :func:`painanim.anatomy.hand_frame`),
+    and the ``trunk`` it must not be turned into: capsules ``(a (F, V, 3), b (F, V, 3),
+    r (V,))`` (:meth:`painanim.body.Body.segments`), or None; ``turn`` ``(F,)``: the
+    turns a previous solve chose (:attr:`HandReach.turn`), used instead of choosing."""
+
+    centre: np.ndarray
+    radius: float
+    tip: np.ndarray
+    trunk: tuple = None
+    turn: np.ndarray = None
+
+    def rows(self, idx) -> HeadRoom:
+        """The same on the frames ``idx`` (a slice or indices)."""
+        trunk = None if self.trunk is None else (self.trunk[0][idx], self.trunk[1][idx], self.trunk[2])
+        return HeadRoom(self.centre[idx], self.radius, self.tip, trunk,
+                        None if self.turn is None else self.turn[idx])
+
+
+def _arm_points(motion: Motion, rotations, arm: tuple, contact, tip) -> tuple:
+    """``(shoulder, elbow, wrist, fingertip, palm)`` world positions ``(F, 3)`` with
+    ``rotations``: FK along the chain from the root to the hand alone."""
+    chain = motion.skeleton.chain(arm[2])
+    cpos, crot = forward_kinematics(np.array([-1] + list(range(len(chain) - 1))),
+                                    motion.translations[:, chain], rotations[:, chain])
+    a, b, c = (cpos[:, chain.index(j)] for j in arm)
+    hand = crot[:, -1]
+    return a, b, c, c + quat.rotate(hand, np.asarray(tip, dtype=float)), c + quat.rotate(hand, contact)
+
+
+def _trunk_gap(points, trunk) -> np.ndarray:
+    """``(F, K)``: the least distance of the upper arm (from where the trunk no longer
+    holds it) and forearm (``points`` as for :func:`_head_clearance`) from the surfaces
+    of the ``trunk`` capsules ``(a, b, r)`` (negative: inside)."""
+    a, b, c = points
+    a = np.broadcast_to(a[:, None], b.shape)
+    va, vb, vr = trunk
+    bones = ((a + UPPER_ARM_FROM * (b - a), b), (b, c))
+    gap = np.full(b.shape[:2], np.inf)
+    for v in range(len(vr)):
+        qa, qb = va[:, v][:, None], vb[:, v][:, None]
+        gap = np.minimum(gap, np.minimum.reduce([segment_distance(p0, p1, qa, qb) for p0, p1 in bones]) - vr[v])
+    return gap
+
+
+def _head_clearance(points, head: HeadRoom) -> np.ndarray:
+    """``(F, K)``: the least distance of the upper arm and forearm (``points``: shoulder
+    ``(F, 3)``, elbows and wrists ``(F, K, 3)``) from the head sphere's surface, or from
+    the trunk's capsules if less (negative: inside).  The hand is left out: it lies on
+    the head, and turning the arm about the palm does not lift it."""
+    a, b, c = points
+    q = head.centre[:, None]
+    bones = ((np.broadcast_to(a[:, None], b.shape), b), (b, c))
+    gap = np.minimum.reduce([segment_distance(p0, p1, q, q) for p0, p1 in bones]) - head.radius
+    return gap if head.trunk is None else np.minimum(gap, _trunk_gap(points, head.trunk))
+
+
+def _spare_trunk(points, angle, head: HeadRoom, window: int) -> np.ndarray:
+    """``angle`` ``(F,)`` scaled back (in quarters, eased as :func:`_eased`) on the
+    frames where turning the arm that far would take it deeper into the trunk than it
+    was (its least depth 0)."""
+    rows = np.nonzero(angle != 0.0)[0]
+    if head.trunk is None or len(rows) == 0:
+        return angle
+    a, b, c, _, p = (x[rows] for x in points)
+    scales = np.array([1.0, 0.75, 0.5, 0.25, 0.0])
+    q = quat.from_axis_angle(unit(p - a)[:, None], angle[rows][:, None] * scales)
+    turned = [a[:, None] + quat.rotate(q, (x - a)[:, None]) for x in (b, c)]
+    trunk = tuple(x[rows] for x in head.trunk[:2]) + (head.trunk[2],)
+    gap = _trunk_gap([a] + turned, trunk)
+    ok = gap >= np.minimum(gap[:, -1:], 0.0)
+    cut = np.zeros(len(angle))
+    cut[rows] = 1.0 - scales[np.argmax(ok, axis=1)]
+    return angle * (1.0 - np.clip(_eased(cut, window), 0.0, 1.0))
+
+
+def _eased(need: np.ndarray, window: int) -> np.ndarray:
+    """``need`` ``(F,)`` (>= 0) raised to a smooth envelope at least as large: a running
+    maximum over ``2 window`` frames either side, then two running means over ``window``."""
+    n = len(need)
+    pad = np.concatenate((np.zeros(2 * window), need, np.zeros(2 * window)))
+    env = np.lib.stride_tricks.sliding_window_view(pad, 4 * window + 1).max(axis=1)
+    for _ in range(2):
+        p = np.concatenate((np.zeros(window), env, np.zeros(window)))
+        env = np.lib.stride_tricks.sliding_window_view(p, 2 * window + 1).mean(axis=1)
+    return env[:n]
+
+
+def _head_swivel(points, head: HeadRoom, active, window: int) -> np.ndarray:
+    """Radians ``(F,)`` to turn the arm about its shoulder-palm axis so that it clears
+    the head: on each frame inside it the least turn (of ``HEAD_SWIVELS`` all round, a
+    quarter either way) that clears it and the trunk (else the one that clears most),
+    one direction for each stretch of frames inside (the one needing less), eased in
+    and out (:func:`_eased`); 0 where the arm is clear or not ``active``."""
+    a, b, c, d, p = points
+    out = np.zeros(len(a))
+    inside = active & (_head_clearance((a, b[:, None], c[:, None]), dataclasses.replace(head, trunk=None))[:, 0]
+                       < 0.0)
+    if not inside.any():
+        return out
+    rows = np.nonzero(inside)[0]
+    reach = HEAD_SWIVELS // 4
+    steps = np.concatenate((np.arange(reach + 1), -np.arange(1, reach + 1)))   # 0, 1 .. q, -1 .. -q
+    theta = 2.0 * np.pi * steps / HEAD_SWIVELS
+    ar = a[rows]
+    q = quat.from_axis_angle(unit(p[rows] - ar)[:, None], np.broadcast_to(theta, (len(rows), len(theta))))
+    turned = [ar[:, None] + quat.rotate(q, (x[rows] - ar)[:, None]) for x in (b, c)]
+    gap = _head_clearance([ar] + turned, head.rows(rows))
+    clear = gap >= np.minimum(gap.max(axis=1), 0.0)[:, None]
+    # the least turn either way that clears (turns are whole steps)
+    far = reach + 1
+    up = np.where(clear & (steps >= 0), steps, far).min(axis=1)
+    down = np.where(clear & (steps <= 0), -steps, far).min(axis=1)
+    need = {1.0: np.zeros(len(a)), -1.0: np.zeros(len(a))}
+    need[1.0][rows], need[-1.0][rows] = up, down
+    # stretches of frames inside, joined where they are closer than the easing
+    for run in np.split(rows, np.nonzero(np.diff(rows) > 4 * window)[0] + 1):
+        sel = np.zeros(len(a), dtype=bool)
+        sel[run] = True
+        sign = 1.0 if need[1.0][sel].sum() <= need[-1.0][sel].sum() else -1.0
+        turn = np.where(sel, np.minimum(need[sign], reach), 0.0) * (2.0 * np.pi / HEAD_SWIVELS)
+        out += sign * _eased(turn, window)
+    return np.where(active, out, 0.0)
+
+
+def _hold_ease(hold: np.ndarray, frames: int) -> np.ndarray:
+    """``(F,)``: 0 off the ``hold`` frames, rising smoothly to 1 over ``frames`` frames
+    from either end of each stretch of them (the reach and the release stay as solved)."""
+    n = len(hold)
+    off = np.nonzero(~hold)[0]
+    if len(off) == 0:
+        return np.ones(n)
+    idx = np.arange(n)
+    j = np.searchsorted(off, idx)
+    before = np.where(j > 0, idx - off[np.maximum(j - 1, 0)], n)
+    after = np.where(j < len(off), off[np.minimum(j, len(off) - 1)] - idx, n)
+    x = np.clip((np.minimum(before, after) - 0.5) / max(frames, 1), 0.0, 1.0)
+    return np.where(hold, x * x * (3.0 - 2.0 * x), 0.0)
+
+
+def _clear_head(motion: Motion, rotations, arm: tuple, contact, w, world, head: HeadRoom) -> tuple:
+    """``(rotations, turn (F,))``: the arm turned about its shoulder-palm axis clear of
+    ``head`` (:func:`_head_swivel`, or by ``head.turn``) while the hand holds (weight
+    1), eased in and out there (:func:`_hold_ease`): the palm stays where it was,
+    exactly."""
+    points = _arm_points(motion, rotations, arm, contact, head.tip)
+    if head.turn is not None and len(head.turn) == motion.num_frames:
+        angle = np.asarray(head.turn, dtype=float)
+    else:
+        window = max(1, int(round(HEAD_SWIVEL_SECONDS * motion.fps)))
+        angle = _head_swivel(points, head, w >= 1.0, window) * _hold_ease(w >= 1.0, 4 * window)
+        angle = _spare_trunk(points, angle, head, window)
+    rows = np.nonzero(angle != 0.0)[0]
+    if len(rows) == 0:
+        return rotations, angle
+    u = arm[0]
+    pu = motion.skeleton.parents[u]
+    g_pu = world[1][rows, pu] if pu >= 0 else quat.identity((len(rows),))
+    turn = quat.from_axis_angle(unit(points[4][rows] - points[0][rows]), angle[rows])
+    out = rotations.copy()
+    g_u = quat.mul(g_pu, rotations[rows, u])
+    out[rows, u] = quat.normalize(quat.mul(quat.conjugate(g_pu), quat.mul(turn, g_u)))
+    return out, angle
+
+
 # -- the hand constraint ------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -403,6 +579,7 @@ class HandReach:
     weight, bump   (F,) the profile used
     reachable  (F,) goal within the arm's full reach
     error      (F,) distance from the result's contact point to ``goal``
+    turn       (F,) the arm's turns clear of the head (with ``head``), else None
     """
 
     motion: Motion
@@ -415,6 +592,7 @@ class HandReach:
     bump: np.ndarray
     reachable: np.ndarray
     error: np.ndarray
+    turn: np.ndarray = None
 
 
 def _profile_arrays(num_frames: int, weights, bump) -> tuple:
@@ -519,7 +697,7 @@ def _solve_arm(motion: Motion, arm: tuple, src, goal, via, w, bump, world, polic
 
 
 def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=None, arc="auto", contact=None,
-               joints=None, rolemap=None, policy: ReachPolicy = None) -> HandReach:
+               joints=None, rolemap=None, policy: ReachPolicy = None, head: HeadRoom = None) -> HandReach:
     """Send one hand's palm to ``target`` with the weights of a reach profile (§4).
 
     ``target``: ``(F, 3)`` or ``(3,)`` world positions, or a callable
@@ -533,7 +711,8 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=Non
     the point in the hand's frame (default :func:`painanim.anatomy.palm_point`).
     ``joints``: ``(upper_arm, forearm, hand)`` to bypass the bone roles (then ``hand``
     must not be "auto").  ``policy``: a :class:`ReachPolicy` (default: carried swivel,
-    polar path, the hand's local rotation kept).
+    polar path, the hand's local rotation kept).  ``head``: a :class:`HeadRoom` the
+    arm is turned about its shoulder-palm axis to keep out of (:func:`_clear_head`).
 
     The swivel says where the elbow goes around the shoulder-goal axis.
     ``Swivel.POLE``: in the plane through shoulder, goal and the source elbow, on its
@@ -563,6 +742,9 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=Non
     src = contact_positions(motion, arm[2], cl, world)
     goal, via = _goal(motion, side, src, target, w, bump, arc, world[0][:, arm[0]], world, rolemap, policy)
     rotations, reachable = _solve_arm(motion, arm, src, goal, via, w, bump, world, policy)
+    turn = None
+    if head is not None:
+        rotations, turn = _clear_head(motion, rotations, arm, cl, w, world, head)
     out = motion.replace(skeleton=skel.copy(), translations=motion.translations.copy(), rotations=rotations,
                          warnings=list(motion.warnings))
     # Only the chain from the root to the hand moved: FK along it alone.
@@ -570,7 +752,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=Non
     cpos, crot = forward_kinematics(np.array([-1] + list(range(len(chain) - 1))),
                                     out.translations[:, chain], rotations[:, chain])
     err = norm(cpos[:, -1] + quat.rotate(crot[:, -1], cl) - goal)
-    return HandReach(out, side, arm, cl, target, goal, w, bump, reachable, err)
+    return HandReach(out, side, arm, cl, target, goal, w, bump, reachable, err, turn)
 
 
 def hand_to_point(motion: Motion, hand: str, target, weights, **options) -> Motion:

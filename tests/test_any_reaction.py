@@ -100,7 +100,9 @@ def test_the_hand_goes_to_the_side_the_blow_came_from(results):
         r = _result(results, case, walk)
         rep = r.report
         assert rep.event.from_side in rep.impact_side_reason
-        if walk == "bandai":   # an arm that cannot hold the struck side holds the rear (docs/design.md §4)
+        if walk == "bandai" or case == "boxing_x3":
+            # an arm that cannot hold the struck side holds the rear, when the other arm
+            # would pass through the head reaching across (docs/design.md §4)
             assert rep.impact_side in (rep.event.from_side, "back")
             assert rep.impact_side == rep.event.from_side or "cannot hold that side" in rep.impact_side_reason
         else:

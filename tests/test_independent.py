@@ -36,7 +36,7 @@ def test_head_frames_agree_and_exact_segments_go_deeper(result):
     lo, hi = result.stage("hand_reach")[1], result.stage("hand_release")[2]
     mine = I.head_depth(I.World(m, u), (result.report.hand[0],))[lo:hi + 1]
     ours, _ = Q.clearances(Q.Clip(m), result.report.hand, slice(lo, hi + 1), u)
-    assert (ours < 0).sum() > 30
+    assert (ours < 0).sum() > 10   # (the arm turned off the head: 21 frames left inside)
     assert not ((ours < 0) & ~(mine > 0)).any()
     assert (mine > 0).sum() - (ours < 0).sum() <= 3
     assert -ours.min() - 1e-9 <= mine.max() <= -ours.min() + 0.015 * u

@@ -144,17 +144,20 @@ def test_lafan1_as_the_output_skeleton_and_retargeted_onto_a_walk():
     assert r.motion.skeleton.names == walk.skeleton.names
 
 
-def test_an_automatic_hand_is_the_one_that_holds_the_struck_side():
-    """hand="auto": the nearer hand cannot hold its own side of the head smoothly here, so the
-    other hand holds it, on the plain take and (mirrored) on the mirrored one."""
+def test_an_automatic_hand_that_would_reach_through_the_head_gives_way_to_the_rear():
+    """hand="auto": the nearer hand cannot hold its own side of the head smoothly here, and
+    the other hand, reaching across, would pass its arm through the head: the rear, held by
+    the struck side's hand, on the plain take and (mirrored) on the mirrored one."""
     walk, box = read_clip(CMU), read_clip(BOXING)
-    for clip, side, hand in ((box, "left", "right"), (mirrored(box), "right", "left")):
+    for clip, side in ((box, "left"), (mirrored(box), "right")):
         # (the CMU walk from frame 456 at 120 fps, where its default range started before it
         # became the take's forward stretch: the case where the nearer hand cannot hold)
         rep = pipeline.make_it_hurt(walk, clip, PainSettings(hand="auto", walk_range=(456, 803))).report
-        assert (rep.impact_side, rep.hand) == (side, hand)
-        assert f"the {hand} hand holds it" in rep.impact_side_reason
+        other = "right" if side == "left" else "left"
+        assert (rep.impact_side, rep.hand) == ("back", side)
+        assert f"the {other} arm would pass through the head reaching across" in rep.impact_side_reason
         assert rep.hand_options.arm_swing_ratio <= 1.5 and max(rep.hand_options.pop_ratio) <= 1.25
+        assert rep.quality.head_inside_seconds < 1.0
 
 
 def test_a_rest_pose_folded_along_one_axis_measures_its_standing_height():

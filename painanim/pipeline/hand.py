@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import anatomy
 from .. import blend as _blend
+from .. import body as _body
 from .. import reach as _reach
 from ..motion import Motion
 from ..reach import GoalPath, ReachPolicy, Swivel
@@ -38,6 +39,7 @@ HAND_MAX_SECONDS = 1.5  # a reach or release is lengthened to at most this (or 3
 RELEASE_AIM = 1.0       # the release's peak wrist speed over the source arm's around it, at most
 RELEASE_ROUNDS = 3      # rounds of lengthening the release towards RELEASE_AIM
 RELEASE_WINDOW = 1      # frames at 30 fps either side of the frames feeding the release (as §8 measures)
+HEAD_MARGIN = 0.003      # the arm's bones keep this share of the figure height off the head (5 mm on 1.7 m)
 CONTACT_ROUNDS = 3      # rounds of the palm-contact fixed point (it converges ~30x per round)
 
 
@@ -116,9 +118,9 @@ class _Search:
     """The reach of one side onto one target, tried with each option (see module doc)."""
 
     def __init__(self, base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops,
-                 target, side, contact, rolemap, clips=None):
+                 target, side, contact, rolemap, clips=None, head=None):
         self.base, self.s, self.plan, self.windows, self.pops = base, s, plan, windows, pops
-        self.clips = clips
+        self.clips, self.head = clips, head
         self.target, self.side, self.contact, self.rolemap = target, side, contact, rolemap
         self.arc = "auto" if s.arc is None else tuple(s.arc)
         sk = base.skeleton
@@ -133,7 +135,7 @@ class _Search:
 
     def solve(self, profile, policy: ReachPolicy):
         return _reach.reach_hand(self.base, self.target, profile, self.side, arc=self.arc, contact=self.contact,
-                             rolemap=self.rolemap, policy=policy)
+                                 rolemap=self.rolemap, policy=policy, head=self.head)
 
     def pop_ratios(self, profile, motion=None, policy: ReachPolicy = None) -> list:
         """Worst pop ratio of the arm's joints around the reach and around the release
@@ -146,9 +148,10 @@ class _Search:
                 continue
             if motion is None:
                 sl = slice(lo, hi)
+                # (the arm's turns off the head ease in well inside the hold: not here)
                 part = _reach.reach_hand(self.base.frames(lo, hi), self.target[sl], profile.weight[sl], self.side,
-                                     bump=profile.bump[sl], arc=self.arc, contact=self.contact,
-                                     rolemap=self.rolemap, policy=policy).motion
+                                         bump=profile.bump[sl], arc=self.arc, contact=self.contact,
+                                         rolemap=self.rolemap, policy=policy).motion
             else:
                 part = motion.frames(lo, hi)
             table = self.pops.table(part.world_positions()[:, self.arm], [r[:3] for r in rows], offset=lo)
@@ -213,12 +216,16 @@ class _Search:
         point of "contact = palm of the result" makes the palm anyone measures on the
         result the one that was put on the target."""
         tol = 1e-3 * self.base.figure_height()
+        head = self.head
+        if head is not None:   # the arm's turns off the head chosen once: they turn the hand
+            self.head = dataclasses.replace(head, turn=reach.turn)
         for _ in range(CONTACT_ROUNDS):
             new = anatomy.palm_point(reach.motion, self.side, rolemap=self.rolemap)
             if float(np.linalg.norm(new - self.contact)) <= tol:
                 break
             self.contact = new
             reach = self.solve(profile, policy)
+        self.head = head
         return reach
 
     def release_speed(self, motion: Motion, profile) -> float:
@@ -279,6 +286,8 @@ class _Search:
                 if max(longer_pops) < max(pops):
                     t_reach, t_release, profile, reach, pops = t_in, t_out, longer_profile, longer, longer_pops
         reach, profile, t_release = self.slow_release(reach, profile, policy, t_reach, t_release)
+        if self.head is not None:
+            reach = self.settle_contact(reach, profile, policy)   # the turns of the final timing
         pops = self.pop_ratios(profile, reach.motion)
         options = {"swivel": str(policy.swivel), "path": str(policy.path), "reach_frames": t_reach,
                    "release_frames": t_release, "pop_ratio": [float(x) for x in pops],
@@ -327,14 +336,27 @@ def _side(base: Motion, s: PainSettings, plan: HandPlan, target, world, rolemap,
 
 
 def _solve(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops, struck_from,
-           rolemap, world, clips=None) -> Hand:
+           rolemap, world, clips=None, body=None) -> Hand:
     bone, point, impact_side, impact_reason = _impact(base, s, rolemap, struck_from)
     target = _reach.impact_target(base, bone, point, world)
     side = _side(base, s, plan, target, world, rolemap, struck_from)
     contact = anatomy.palm_point(base, side, rolemap=rolemap)
-    search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap, clips)
+    search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap, clips,
+                     _head_room(body, side, world))
     reach, profile, options = search.run()
     return Hand(reach, profile, options, bone, point, search.contact, side, impact_side, impact_reason)
+
+
+def _head_room(body, side: str, world):
+    """The :class:`painanim.reach.HeadRoom` the ``side`` arm keeps out of: the head of
+    ``body`` (:func:`_body_of`) with ``HEAD_MARGIN`` of the figure height; None without
+    a body."""
+    if body is None:
+        return None
+    centre = body.segments(world, ("head",))[0][:, 0]
+    tip = body.capsules[f"fingers_{side[0]}"].point_b
+    return _reach.HeadRoom(centre, body.capsules["head"].radius + HEAD_MARGIN * body.height, tip,
+                           body.segments(world, ("neck", "chest", "abdomen")))
 
 
 def _failure(hand: Hand) -> float:
@@ -344,6 +366,45 @@ def _failure(hand: Hand) -> float:
     return max(max(o["pop_ratio"]) / HAND_POP_LIMIT, o["arm_swing_ratio"] / ARM_STEP_LIMIT)
 
 
+def _head_depth(hand: Hand, body) -> float:
+    """How deep and how long the reaching arm is inside the head over the hand stages:
+    the sum over frames of its capsules' depth in the head of ``body``
+    (:func:`painanim.body.clearance`); 0 when it stays out or without a ``body``."""
+    lo, hi = hand.profile.reach[0], max(hand.profile.release[1], hand.profile.reach[1])
+    m = hand.reach.motion.frames(lo, hi)
+    if body is None or m.num_frames == 0:
+        return 0.0
+    c = _body.clearance(m, _body.limb_names(hand.side), volumes=("head",), body=body)
+    return float(np.maximum(-c.min(axis=(1, 2)), 0.0).sum())
+
+
+def _probe_depth(base: Motion, s: PainSettings, plan: HandPlan, side: str, struck_from, rolemap, world,
+                 body) -> float:
+    """:func:`_head_depth` of one plain reach of the ``side`` hand onto the point it
+    would hold (``struck_from`` as for :func:`_impact`), with the plan's timing and the
+    default policy: a cheap look at an option before searching it."""
+    if body is None:
+        return 0.0
+    s = dataclasses.replace(s, hand=side)
+    bone, point, _, _ = _impact(base, s, rolemap, struck_from)
+    target = _reach.impact_target(base, bone, point, world)
+    profile = _reach.reach_profile(base.num_frames, plan.reach_start, plan.t_reach, hold_until=plan.release_at,
+                                   t_release=plan.t_release, curve=s.hand_curve)
+    reach = _reach.reach_hand(base, target, profile, side, arc="auto" if s.arc is None else tuple(s.arc),
+                              contact=anatomy.palm_point(base, side, rolemap=rolemap), rolemap=rolemap,
+                              head=_head_room(body, side, world))
+    return _head_depth(Hand(reach, profile, {}, bone, point, None, side, "", ""), body)
+
+
+def _body_of(base: Motion, s: PainSettings, rolemap, world):
+    """:func:`painanim.body.body_model` of ``base``, or None when its skeleton lacks a
+    role the body needs."""
+    try:
+        return _body.body_model(base, s.head_radius, rolemap, world)
+    except ValueError:
+        return None
+
+
 def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, pops: Pops,
           struck_from: str | None = None, clips=None) -> Hand:
     """The palm to the impact point on ``base`` (the body stages) as ``plan`` says;
@@ -351,29 +412,40 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
     With ``hand="auto"`` the hand on the struck side reaches first.  A side of the head
     the arm cannot hold without popping or swinging its elbow round gives way to the
     rear of the head (held by that hand) when that holds better, unless with
-    ``hand="auto"`` the other hand holds that side; the reason says so.  ``clips``:
+    ``hand="auto"`` the other hand holds that side with its arm no deeper in the head
+    than the rear's hold (reaching across, an arm may pass through the head); the
+    reason says so.  ``clips``:
     ``(walk, reaction)`` as prepared (result skeleton and rate), whose arm the release
     may not outrun."""
     rolemap = _blend._detect_roles(base.skeleton)
     world = base.forward_kinematics()
-    hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world, clips)
+    body = _body_of(base, s, rolemap, world)
+    hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world, clips, body)
     lateral = struck_from in ("left", "right") and s.impact_point is None
     if not (lateral and _failure(hand) > 1.0):
         if lateral and s.hand == "auto":
             why = f"the blow came from the {struck_from}; the {hand.side} hand holds it (the hand on that side)"
             return dataclasses.replace(hand, impact_reason=why)
         return hand
+    nor = ""
     if s.hand == "auto":
-        # the other hand, if it holds the struck side, before giving up the side
+        # the other hand, if it holds the struck side, before giving up the side, unless
+        # reaching across it passes through the head deeper than the rear's hold would
         other = "left" if hand.side == "right" else "right"
-        alt = _solve(base, dataclasses.replace(s, hand=other), plan, windows, pops, struck_from, rolemap, world, clips)
-        if _failure(alt) <= 1.0:
-            why = (f"the blow came from the {struck_from}; the {other} hand holds it (the {hand.side} arm's elbow "
-                   f"would swing or pop holding that side)")
-            return dataclasses.replace(alt, impact_reason=why)
-    rear = _solve(base, dataclasses.replace(s, hand=hand.side), plan, windows, pops, None, rolemap, world, clips)
+        if _probe_depth(base, s, plan, other, struck_from, rolemap, world, body) > _probe_depth(
+                base, s, plan, hand.side, None, rolemap, world, body):
+            nor = f", and the {other} arm would pass through the head reaching across"
+        else:
+            alt = _solve(base, dataclasses.replace(s, hand=other), plan, windows, pops, struck_from, rolemap, world,
+                         clips, body)
+            if _failure(alt) <= 1.0:
+                why = (f"the blow came from the {struck_from}; the {other} hand holds it (the {hand.side} arm's "
+                       f"elbow would swing or pop holding that side)")
+                return dataclasses.replace(alt, impact_reason=why)
+    rear = _solve(base, dataclasses.replace(s, hand=hand.side), plan, windows, pops, None, rolemap, world, clips,
+                  body)
     if _failure(rear) < _failure(hand):
         why = (f"the blow came from the {struck_from}, but the {hand.side} arm cannot hold that side smoothly "
-               f"(its elbow swings or pops): the rear of the head")
+               f"(its elbow swings or pops){nor}: the rear of the head")
         return dataclasses.replace(rear, impact_reason=why)
     return hand
