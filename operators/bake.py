@@ -67,11 +67,12 @@ def layers_for(result, output: str = "NLA") -> list:
 
 def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings = None, *,
               output: str = "NLA", frame_start: int = 1, reaction_frame0=None, fit_scene_range: bool = True,
-              report=print):
+              report=print, idle_action=None):
     """Bake the timeline on armature ``ob``; returns the PainResult.
 
     ``settings`` is a PainSettings in the armature's space (metres, Z up); its
-    frame ranges index the reaction action from its first frame.  ``fit_scene_range``
+    frame ranges index the reaction action from its first frame.  ``idle_action``
+    (optional) is the idle the hurt loop is made from.  ``fit_scene_range``
     sets the scene's start and end frames to the baked result's (otherwise the end
     only grows to cover it).  Raises :class:`BakeError` (nothing changed) when it
     cannot run.
@@ -82,14 +83,18 @@ def bake_pain(context, ob, walk_action, reaction_action, settings: PainSettings 
     rig = rig_from_armature(ob)
     _, walk = read_clip(ob, walk_action, rig, context)
     _, reaction = read_clip(ob, reaction_action, rig, context)
-    rig, (walk, reaction) = body_rig(ob, rig, (walk, reaction))  # face, fingers at rest: left out
+    try:
+        idle = [read_clip(ob, idle_action, rig, context)[1]] if idle_action is not None else []
+    except BakeError as exc:
+        raise BakeError(f"Idle Clip: {exc}") from None
+    rig, (walk, reaction, *idle) = body_rig(ob, rig, [walk, reaction] + idle)  # face, fingers at rest: left out
     t_read = time.perf_counter() - t0
     s = settings or PainSettings(fps=scene.scene_fps(context.scene))
     if s.fps is None or abs(s.fps - scene.scene_fps(context.scene)) > 1e-6:
         # Keys land one per scene frame: bake at the scene's rate.
         s = PainSettings.from_dict(dict(s.to_dict(), fps=scene.scene_fps(context.scene)))
     try:
-        result = pipeline.make_it_hurt(walk, reaction, s)
+        result = pipeline.make_it_hurt(walk, reaction, s, idle=idle[0] if idle else None)
     except (ValueError, KeyError) as exc:
         raise BakeError(str(exc)) from exc
     check_finite(result)

@@ -4,6 +4,7 @@
                   [--settings s.json] --out out.blend|DIR [--report r.json] [--preview out.mp4]
                   [--contact-sheet sheet.png] [--mannequin] [--fps N] [--jobs N] [--overwrite]
                   [--event N|auto] [--reaction-range A:B] [--loop-range A:B] [--walk-range A:B]
+                  [--idle IDLE.bvh [--idle-range A:B]]
 
 Without ``--onto`` a new armature is made from the reaction clip and the walk is
 retargeted onto it; with it, both clips are retargeted onto that file's armature (the
@@ -13,7 +14,9 @@ of each clip as imported, at the scene's rate: ``--fps``, or the ``--onto`` file
 seconds from the clip's first frame with ``"range_unit": "seconds"``); unknown keys are
 rejected by name.  ``--reaction-range``, ``--loop-range`` and ``--walk-range`` set those
 ranges, in frames (``595:800``) or in seconds (``19.8s:26.7s``, the same whatever the
-file's and the scene's rates).  A directory of walks is baked one output per clip
+file's and the scene's rates).  ``--idle`` imports a standing or hurting idle clip onto
+the armature (retargeted as the walk is) and makes the hurt loop from it instead of the
+reaction's still stretch; ``--idle-range`` picks its frames.  A directory of walks is baked one output per clip
 (``NAME.blend`` and its report ``NAME.json``) on a pool of
 worker processes, ``--jobs`` of them (1 to the number of cores; 0, the default: all).
 
@@ -75,6 +78,8 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bake", help="bake the pain timeline from a walk and a reaction clip")
     b.add_argument("--walk", required=True, help="walk BVH file, or a directory of them")
     b.add_argument("--reaction", required=True, help="impact/recovery BVH file")
+    b.add_argument("--idle", help="a standing or hurting idle BVH file the hurt loop is made from (default: the "
+                                  "reaction's still stretch)")
     b.add_argument("--onto", help="a .blend whose armature receives the clips and the bake")
     b.add_argument("--armature", help="name of the armature in --onto (needed if it has several)")
     b.add_argument("--settings", help="JSON file of PainSettings fields")
@@ -91,7 +96,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="worker processes for a directory, 1..cores (default 0: all cores)")
     b.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
     for which, eg in (("reaction", "595:800 or 19.8s:26.7s"), ("loop", "736:799 or 24.5s:26.6s"),
-                      ("walk", "60:249 or 2s:8.3s")):
+                      ("walk", "60:249 or 2s:8.3s"), ("idle", "805:993 or 6.7s:8.3s")):
         b.add_argument(f"--{which}-range", dest=f"{which}_range", metavar="FIRST:LAST",
                        help=f"the {which} range, in frames of the clip as imported (at the scene's rate) or in "
                             f"seconds from its first frame (e.g. {eg}); overrides the settings file")
@@ -213,7 +218,8 @@ def with_event(settings, event: str):
         raise CliError(f"--event: {_one_line(exc)}") from None
 
 
-RANGE_FLAGS = (("--reaction-range", "reaction_range"), ("--loop-range", "loop_range"), ("--walk-range", "walk_range"))
+RANGE_FLAGS = (("--reaction-range", "reaction_range"), ("--loop-range", "loop_range"), ("--walk-range", "walk_range"),
+               ("--idle-range", "idle_range"))
 _NUMBER = r"(\d{1,12}(?:\.\d{0,12})?|\.\d{1,12})"
 _RANGE = re.compile(rf"{_NUMBER}(s?):{_NUMBER}(s?)")
 
@@ -251,7 +257,7 @@ def with_ranges(settings, args):
         raise CliError(f"{' and '.join(f for f, _, _ in given.values())}: give every range in frames or every "
                        f"range in seconds")
     unit = units.pop()
-    kept = [name for name in ("reaction_range", "loop_range", "walk_range") if name not in given and base[name]]
+    kept = [name for _, name in RANGE_FLAGS if name not in given and base[name]]
     if kept and base["range_unit"] != unit:
         raise CliError(f"{next(iter(given.values()))[0]} is in {unit} but the settings file's {kept[0]} is in "
                        f"{base['range_unit']}; give every range in one unit")
@@ -278,6 +284,10 @@ def _check_inputs(args):
         raise CliError(f"--walk: no such file or directory {args.walk}")
     if not (Path(args.walk).is_file() or Path(args.walk).is_dir()):
         raise CliError(f"--walk: {args.walk} is neither a file nor a folder")
+    if args.idle is not None and not Path(args.idle).is_file():
+        raise CliError(f"--idle: no such file {args.idle}")
+    if args.idle_range is not None and args.idle is None:
+        raise CliError("--idle-range needs --idle")
     if args.settings and Path(args.settings).exists() and not Path(args.settings).is_file():
         raise CliError(f"--settings: {args.settings} is not a file")
     if args.onto and not Path(args.onto).is_file():
@@ -312,8 +322,8 @@ def _check_renderer(args) -> None:
 def _inputs(args, walks) -> list:
     """``[(flag, path)]`` of every file the command reads."""
     out = [("--walk", w) for w in walks] + [("--reaction", args.reaction)]
-    out += [(flag, getattr(args, name)) for flag, name in (("--settings", "settings"), ("--onto", "onto"))
-            if getattr(args, name)]
+    out += [(flag, getattr(args, name)) for flag, name in (("--idle", "idle"), ("--settings", "settings"),
+                                                           ("--onto", "onto")) if getattr(args, name)]
     return out
 
 
@@ -466,8 +476,9 @@ def _open_onto(args):
 
 
 def _import_clips(ctx, args, ob, report):
-    """Import the reaction (as a new armature when ``ob`` is None) and the walk onto it;
-    returns ``(object, walk action, reaction action)``.  CliError naming the clip."""
+    """Import the reaction (as a new armature when ``ob`` is None) and the walk (and the
+    ``--idle`` clip) onto it; returns ``(object, walk action, reaction action, idle
+    action or None)``.  CliError naming the clip."""
     from ..painanim.bvh import BvhError
     from . import bvh_import
 
@@ -477,7 +488,7 @@ def _import_clips(ctx, args, ob, report):
         try:
             return bvh_import.load(ctx, path, fps_mode="RESAMPLE", report=report, **kw)
         except (BvhError, OSError) as exc:
-            raise CliError(_one_line(exc)) from None
+            raise CliError(f"--idle: {_one_line(exc)}" if flag == "--idle" else _one_line(exc)) from None
         except (ValueError, ArithmeticError, MemoryError) as exc:
             where = f" onto the armature {onto}" if kw.get("target") is not None else ""
             raise CliError(f"{flag} {path}: cannot import{where}: {_one_line(exc)}") from None
@@ -489,7 +500,8 @@ def _import_clips(ctx, args, ob, report):
     else:
         _, reaction = load("--reaction", args.reaction, target=ob, action_name="Reaction")
     _, walk = load("--walk", args.walk, target=ob, action_name="Walk")
-    return ob, walk, reaction
+    idle = load("--idle", args.idle, target=ob, action_name="Idle")[1] if args.idle else None
+    return ob, walk, reaction, idle
 
 
 def bake_one(args, settings, *, report=None) -> dict:
@@ -511,21 +523,23 @@ def bake_one(args, settings, *, report=None) -> dict:
         scene.set_scene_fps(bpy.context.scene, args.fps)
         ob = None
     ctx = bpy.context
-    ob, walk, reaction = _import_clips(ctx, args, ob, report)
-    for act in (walk, reaction):
-        act.use_fake_user = True
+    ob, walk, reaction, idle = _import_clips(ctx, args, ob, report)
+    for act in (walk, reaction, idle):
+        if act is not None:
+            act.use_fake_user = True
     if hasattr(ob, "painanim"):
         ob.painanim.walk_action = walk
         ob.painanim.reaction_action = reaction
+        ob.painanim.idle_action = idle
     s = settings
     if s is not None:
         from ..painanim.settings import PainSettings
 
         s = PainSettings.from_dict(dict(s.to_dict(), fps=scene.scene_fps(ctx.scene)))
     try:
-        result = bake.bake_pain(ctx, ob, walk, reaction, s, report=report)
+        result = bake.bake_pain(ctx, ob, walk, reaction, s, report=report, idle_action=idle)
     except bake.BakeError as exc:
-        raise CliError(f"bake failed: {_one_line(exc)}") from None
+        raise CliError(_bake_error(args, exc)) from None
     if hasattr(ob, "painanim"):   # what Bake Pain warns about in the UI: no hit found, a clip's rate
         from .ops_pain import bake_warnings
 
@@ -539,6 +553,16 @@ def bake_one(args, settings, *, report=None) -> dict:
     rep["output"] = str(Path(args.out).absolute())
     _write_outputs(ctx, ob, args, result, rep)
     return rep
+
+
+def _bake_error(args, exc) -> str:
+    """The line a failed bake prints: the option an idle clip's problem comes from first."""
+    line = _one_line(exc)
+    for prefix, flag in (("setting 'idle_range'", "--idle-range"), ("idle clip", f"--idle {args.idle}"),
+                         ("Idle Clip: ", f"--idle {args.idle}")):
+        if args.idle and line.startswith(prefix):
+            return f"{flag}: {line.removeprefix('Idle Clip: ')}"
+    return f"bake failed: {line}"
 
 
 def _write_outputs(ctx, ob, args, result, rep) -> None:
@@ -596,7 +620,8 @@ def _worker_command(args, walk: Path, out: Path, report: Path = None) -> list:
     import bpy
 
     rest = ["bake", "--walk", str(walk), "--reaction", args.reaction, "--out", str(out), "--fps", str(args.fps)]
-    for opt in ("onto", "armature", "settings", "event", "reaction_range", "loop_range", "walk_range"):
+    for opt in ("onto", "armature", "settings", "event", "reaction_range", "loop_range", "walk_range", "idle",
+                "idle_range"):
         v = getattr(args, opt)
         if v:
             rest += [f"--{opt.replace('_', '-')}", v]

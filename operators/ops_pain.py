@@ -67,7 +67,7 @@ class PAINANIM_OT_bake_pain(bpy.types.Operator):
             wm.progress_update(1)
             result = bake.bake_pain(context, ob, p.walk_action, p.reaction_action, settings, output=p.output_mode,
                                     frame_start=p.frame_start, fit_scene_range=p.fit_scene_range,
-                                    report=self.report)
+                                    report=self.report, idle_action=p.idle_action)
             markers.mark_stages(context.scene, ob)
             wm.progress_update(3)
         except (bake.BakeError, ValueError) as exc:
@@ -86,7 +86,8 @@ def bake_warnings(p, result, scene_rate: float) -> list:
     time), a reaction in which no hit, push or fall was found.  Reads only."""
     from .bvh_import import rate_warning
 
-    out = [w for w in (rate_warning(p.walk_action, scene_rate), rate_warning(p.reaction_action, scene_rate)) if w]
+    clips = (p.walk_action, p.reaction_action) + ((p.idle_action,) if p.idle_action is not None else ())
+    out = [w for w in (rate_warning(a, scene_rate) for a in clips) if w]
     rep = result.report
     if rep.event is None and rep.event_reason.startswith("no hit"):
         out.append(f"{p.reaction_action.name}: no hit, push or fall found in the reaction clip; it plays as it "

@@ -49,7 +49,7 @@ def _animates_this_armature(self, action):
 
 
 def reset_clip_frames(props, which: str) -> None:
-    """Put the frame ranges of clip ``which`` ("walk" or "reaction") back to automatic and
+    """Put the frame ranges of clip ``which`` ("walk", "reaction" or "idle") back to automatic and
     their fields to that clip's whole range (first to last key), so no field keeps the
     frames of another clip's bake; the reaction's event choice goes back to automatic too."""
     action = getattr(props, f"{which}_action")
@@ -82,6 +82,10 @@ def _walk_changed(self, context):
 
 def _reaction_changed(self, context):
     _clip_changed(self, "reaction")
+
+
+def _idle_changed(self, context):
+    _clip_changed(self, "idle")
 
 
 def used_values(rep) -> dict:
@@ -118,6 +122,10 @@ class PAINANIM_PG_settings(bpy.types.PropertyGroup):
     reaction_action: PointerProperty(
         name="Reaction", type=bpy.types.Action, poll=_animates_this_armature, update=_reaction_changed,
         description="Action with the impact and recovery (e.g. the boxing hit, fall and get-up)")
+    idle_action: PointerProperty(
+        name="Idle", type=bpy.types.Action, poll=_animates_this_armature, update=_idle_changed,
+        description="Optional action with a standing or hurting idle: the hurt loop is made from it instead of "
+                    "the reaction's still stretch (empty: the reaction's)")
     frame_start: IntProperty(
         name="Start Frame", default=1, min=-SCENE_FRAME_LIMIT, max=SCENE_FRAME_LIMIT,
         description="Scene frame where the baked timeline starts")
@@ -257,16 +265,17 @@ def _core_value(props, f: dataclasses.Field, frame0: dict):
 
 
 def to_pain_settings(props, fps: float, *, reaction_frame0: int = None, walk_frame0: int = None,
-                     settings_cls=PainSettings):
+                     idle_frame0: int = None, settings_cls=PainSettings):
     """A validated ``settings_cls`` (PainSettings by default) from the armature's properties.
 
-    ``reaction_frame0`` / ``walk_frame0`` are the scene frames of the clips' frame 0
+    ``reaction_frame0`` / ``walk_frame0`` / ``idle_frame0`` are the scene frames of the clips' frame 0
     (default: the first key of each action), so action frames become clip frames.
     ``fps`` is the scene's frame rate; the other fields the host decides keep their
     defaults.  Raises ValueError naming a bad setting.  Does not change ``props``.
     """
     frame0 = {"reaction": _frame0(props, "reaction") if reaction_frame0 is None else reaction_frame0,
-              "walk": _frame0(props, "walk") if walk_frame0 is None else walk_frame0, "fps": fps}
+              "walk": _frame0(props, "walk") if walk_frame0 is None else walk_frame0,
+              "idle": _frame0(props, "idle") if idle_frame0 is None else idle_frame0, "fps": fps}
     host = {"fps": fps}
     values = {}
     for f in dataclasses.fields(settings_cls):
@@ -278,12 +287,13 @@ def to_pain_settings(props, fps: float, *, reaction_frame0: int = None, walk_fra
     return settings_cls(**values).validate()
 
 
-def from_pain_settings(props, settings, *, reaction_frame0: int = 0, walk_frame0: int = 0, fps: float = None) -> None:
+def from_pain_settings(props, settings, *, reaction_frame0: int = 0, walk_frame0: int = 0, idle_frame0: int = 0,
+                       fps: float = None) -> None:
     """Set the armature's properties ``props`` from ``settings`` (the inverse of
     :func:`to_pain_settings`; a None field turns its switch off and keeps the value
     shown; ranges in seconds become the nearest frames at ``fps``, default the scene's).
     Fields the host decides are left out.  Does not mutate ``settings``."""
-    frame0 = {"reaction": reaction_frame0, "walk": walk_frame0}
+    frame0 = {"reaction": reaction_frame0, "walk": walk_frame0, "idle": idle_frame0}
     rate = _scene_rate() if fps is None else fps
     per_frame = rate if settings.range_unit == "seconds" else 1
     for f in dataclasses.fields(settings):

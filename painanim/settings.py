@@ -157,6 +157,11 @@ class PainSettings:
         clip="walk", props=("walk_start", "walk_end"), custom=(1, 250),
         switch=("use_walk_range", "Walk Range"), auto="its longest steady walking stretch",
         description="First and last frame of the walk clip to use")
+    idle_range: tuple | None = setting(
+        None, "frames", label="Idle Frames", section="clips", unit="frames", min=0, max=MAX_FRAME,
+        clip="idle", props=("idle_start", "idle_end"), custom=(1, 100),
+        switch=("use_idle_range", "Idle Range"), auto="the whole idle clip",
+        description="First and last frame of the idle clip that the hurt loop plays over (with an idle clip)")
     range_unit: str = setting(
         "frames", "choice", label="Ranges In", section="clips",
         items=(("frames", "Frames", "Ranges are frames of each clip, counted from its first frame"),

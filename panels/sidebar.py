@@ -172,9 +172,9 @@ class PAINANIM_PT_clips(_SubPanel, bpy.types.Panel):
     def draw_settings(self, layout, ob, p):
         used = _used(p)
         fields = section_fields("clips")
-        for which in ("walk", "reaction"):
+        for which in ("walk", "reaction", "idle"):
             _draw_clip(layout, ob, p, which, [f for f in fields if f.name.startswith(which)], used)
-        shown = {f.name for f in fields if f.name.startswith(("walk", "reaction"))}
+        shown = {f.name for f in fields if f.name.startswith(("walk", "reaction", "idle"))}
         for f in fields:
             if f.name == "range_unit":   # Frames | Seconds, for every range above
                 layout.prop(p, f.name, expand=True)

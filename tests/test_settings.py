@@ -39,7 +39,7 @@ def test_every_field_is_described_once_in_its_metadata(f):
         ids = [item[0] for item in m["items"]]
         assert f.default in ids and all(len(item) == 3 and all(item) for item in m["items"])
     if m["kind"] == "frames":
-        assert len(m["props"]) == 2 and m["clip"] in ("reaction", "walk") and len(m["custom"]) == 2
+        assert len(m["props"]) == 2 and m["clip"] in ("reaction", "walk", "idle") and len(m["custom"]) == 2
     if m["kind"] == "vector":
         assert m["vector"] in ("point", "xyz") and len(m["custom"]) == 3
     if m.get("unit") == "seconds":

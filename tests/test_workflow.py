@@ -368,7 +368,7 @@ def test_every_setting_is_described_bounded_and_defaults_match_the_core(bl):
     from dataclasses import fields
     scene_decides = {"fps", "skeleton", "loop_blend_frames"}
     as_range = {"reaction_range": "use_reaction_range", "loop_range": "use_loop_range",
-                "walk_range": "use_walk_range"}
+                "walk_range": "use_walk_range", "idle_range": "use_idle_range"}
     shown = set(rna.properties.keys()) | {k for k, v in as_range.items() if v in rna.properties}
     missing = {f.name for f in fields(PainSettings)} - shown - scene_decides
     assert missing == set(), f"PainSettings fields with no panel setting: {sorted(missing)}"

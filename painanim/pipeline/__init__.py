@@ -34,6 +34,7 @@ from ..motion import Motion, concat
 from ..report import PainReport
 from ..settings import PainSettings
 from . import approach, context, feet, hand, hurt_loop, impact, lower_return, posture, recovery, return_, walk_off
+from . import idle as idle_loop
 from .context import Stage
 from .hand import ArmWindows, HandPlan
 from .quality import POP_LIMIT, Pops, quality_figures, transition_list
@@ -110,12 +111,15 @@ def _hand_stages(profile) -> list:
             for name, (first, stop) in zip(HAND_STAGES, (profile.reach, profile.hold, profile.release))]
 
 
-def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) -> PainResult:
+def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None, idle: Motion = None) -> PainResult:
     """The whole pain timeline from a walk and an impact/recovery clip (see module doc).
 
     ``walk`` and ``reaction`` must be in the same space (up axis and unit); their
-    skeletons may differ (one is retargeted).  Frame ranges in ``settings`` index each
-    clip at its own frame rate.  Raises ValueError naming the setting when one is bad or
+    skeletons may differ (one is retargeted).  ``idle``, an optional standing or hurting
+    idle clip in that space on any skeleton, is the hurt loop's material instead of the
+    reaction's still stretch (:mod:`.idle`; ``settings.idle_range`` picks its frames; the
+    reaction in ``extras`` then goes on with the idle's frames).  Frame ranges in
+    ``settings`` index each clip at its own frame rate.  Raises ValueError naming the setting when one is bad or
     does not fit the clips.  Inputs are not mutated.
     """
     clock = _Clock()
@@ -126,13 +130,14 @@ def make_it_hurt(walk: Motion, reaction: Motion, settings: PainSettings = None) 
     s.check_result_budget(prepared[2])   # the frame budget, now that the output rate is known
     with clock("ranges"):
         ctx = context.prepare(walk, reaction, s, prepared)
+        ctx = idle_loop.attach(ctx, idle) if idle is not None else ctx
     sch = ctx.schedule
     with clock("impact"):
         app = approach.build(ctx)
         imp = impact.build(ctx, app)
     loop_first = app.part.num_frames + imp.part.num_frames
     with clock("hurt_loop"):
-        loop = hurt_loop.build(ctx, imp, loop_first)
+        loop = (idle_loop if ctx.idle is not None else hurt_loop).build(ctx, imp, loop_first)
     with clock("recovery"):
         rec = recovery.build(ctx, imp, loop)
         hurt = [app.part, imp.part, loop.part, rec.part]

@@ -34,6 +34,7 @@ class Context:
     ranges: Ranges
     schedule: Schedule
     floor_offset: float = 0.0    # how far the walk was moved up onto the reaction's floor
+    idle: object = None          # idle.IdleMaterial: the idle clip the loop is made from (None: the reaction's)
 
 
 class Stage(NamedTuple):
@@ -71,6 +72,14 @@ def _rest(target: Motion):
     pos, up = target.forward_kinematics()[0], target.up_index
     tall = (pos[:, head] if head is not None else pos.max(axis=1))[:, up] - pos[..., up].min(axis=1)
     return target.rotations[int(np.argmax(tall))]
+
+
+def onto_output(clip: Motion, target: Motion) -> Motion:
+    """``clip`` on ``target``'s skeleton (retargeted as the walk is, with :func:`_rest`
+    of ``target``; as it is when the structures match), at ``target``'s frame rate."""
+    if not clip.skeleton.same_structure(target.skeleton):
+        clip = retarget.retarget(clip, target.skeleton, target_rest=_rest(target))
+    return resample.resample(clip, target.fps)
 
 
 def same_space(walk: Motion, reaction: Motion, settings: PainSettings) -> tuple:
