@@ -89,6 +89,22 @@ def test_the_loop_joins_the_impact_and_leaves_into_the_reaction(baked):
     assert np.allclose(res.base_motion.rotations[last, upper], R.rotations[end, upper], atol=1e-9)
 
 
+@pytest.mark.parametrize("case, kw", [
+    ("shove", {"reaction_range": (700, 800)}),      # a LaFAN1 shove: its rest pose is not upright
+    ("stagger", {"skeleton": "walk"}),              # the output on the walk's (Bandai) skeleton
+])
+def test_the_idle_goes_onto_any_output_skeleton(case, kw):
+    walk, idle = read_clip(BANDAI), read_clip(CMU)
+    reaction = read_clip("lafan1/push1_subject2.bvh") if case == "shove" else _stagger()
+    res = pipeline.make_it_hurt(walk, reaction, PainSettings(idle_range=IDLE_RANGE, **kw), idle=idle)
+    rep = res.report
+    assert rep.loop_material == "idle clip" and "retargeted" in rep.loop_note
+    out = walk if kw.get("skeleton") == "walk" else reaction
+    assert res.motion.skeleton.same_structure(out.skeleton)
+    assert rep.bone_length_error < 1e-6 and rep.final_walk_error < 1e-6
+    assert rep.worst_pop_ratio <= pipeline.POP_LIMIT
+
+
 def test_inputs_are_not_mutated(baked):
     _, before, after = baked
     for (t0, q0), (t1, q1) in zip(before, after):
@@ -250,3 +266,29 @@ def test_bake_pain_with_a_bad_idle_reports_and_changes_nothing(bl, tmp_path, cas
         bpy.ops.painanim.bake_pain()
     assert [t.name for t in ob.animation_data.nla_tracks] == tracks
     assert len(p.stages) == 0 and p.last_report == ""
+
+
+def test_the_clips_panel_has_the_idle_clip_next_to_the_walk_and_reaction(bl):
+    from types import MethodType, SimpleNamespace
+
+    from recording_layout import RecordingLayout
+
+    bpy = bl.bpy
+    ob = _samples_with_idle(bl)
+    p = ob.painanim
+    cls = bl.sub("panels.sidebar").PAINANIM_PT_clips
+    layout = RecordingLayout(bpy)
+    panel = SimpleNamespace(layout=layout)
+    panel.draw_settings = MethodType(cls.draw_settings, panel)
+    cls.draw(panel, bpy.context)
+    drawn = [name for kind, data, name in layout.log if kind == "prop" and data == p]
+    assert drawn.index("walk_action") < drawn.index("reaction_action") < drawn.index("idle_action")
+    assert {"use_idle_range", "idle_start", "idle_end"} <= set(drawn)
+    assert "Idle Clip" in layout.labels()
+    # another idle action puts its frames back to automatic, its whole range shown
+    other = p.idle_action.copy()
+    other.name = "Other idle"
+    p.idle_action = other
+    lo, hi = (int(round(x)) for x in other.frame_range)
+    assert (p.use_idle_range, p.idle_start, p.idle_end) == (False, lo, hi)
+    assert p.use_reaction_range                      # the reaction's fields are left alone
