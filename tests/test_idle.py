@@ -45,7 +45,7 @@ def test_the_loop_is_made_from_the_idle_retargeted(baked):
     res, _, _ = baked
     rep = res.report
     assert rep.loop_material == "idle clip"
-    assert "idle clip 'cmu_131_01_start_walk_stop'" in rep.loop_note and "retargeted" in rep.loop_note
+    assert rep.loop_note == "" and rep.notices() == []      # nothing to look at: it looped as it was
     n_reaction = _stagger().num_frames * 30 // 100 + 1          # the stagger at the output rate
     assert res.extras["reaction"].num_frames > n_reaction + 30
     first, last = res.stage("hurt_loop")[1:]
@@ -98,7 +98,7 @@ def test_the_idle_goes_onto_any_output_skeleton(case, kw):
     reaction = read_clip("lafan1/push1_subject2.bvh") if case == "shove" else _stagger()
     res = pipeline.make_it_hurt(walk, reaction, PainSettings(idle_range=IDLE_RANGE, **kw), idle=idle)
     rep = res.report
-    assert rep.loop_material == "idle clip" and "retargeted" in rep.loop_note
+    assert rep.loop_material == "idle clip"
     out = walk if kw.get("skeleton") == "walk" else reaction
     assert res.motion.skeleton.same_structure(out.skeleton)
     assert rep.bone_length_error < 1e-6 and rep.final_walk_error < 1e-6
@@ -172,7 +172,7 @@ def test_the_batch_bakes_the_loop_from_the_idle(bl, tmp_path):
                                                        IDLE_SECONDS))
     assert code == 0
     rep = json.loads((tmp_path / "r.json").read_text())
-    assert rep["loop_material"] == "idle clip" and "idle clip 'Idle'" in rep["loop_note"]
+    assert rep["loop_material"] == "idle clip" and rep["loop_note"] == ""
     assert rep["settings"]["idle_range"] == [6.71, 8.28]
     body = [st for st in rep["stages"] if st[0] in pipeline.BODY_STAGES]
     assert body[0][1] == 0 and body[-1][2] == rep["frames"] - 1
@@ -235,7 +235,7 @@ def test_bake_pain_uses_the_idle_clip_of_the_sidebar(bl):
     ob = _samples_with_idle(bl)
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}
     rep = ob.painanim.last_bake()
-    assert rep.loop_material == "idle clip" and "idle clip 'Idle'" in rep.loop_note
+    assert rep.loop_material == "idle clip" and rep.notices() == []
     assert rep.settings["idle_range"] == [201, 248]
     assert "PainAnim: hurt_loop" in {t.name for t in ob.animation_data.nla_tracks}
     assert rep.worst_pop_ratio <= pipeline.POP_LIMIT

@@ -14,7 +14,8 @@ transition threshold grown while the graph has no cycle), varies it as the react
 loop is varied, then blends in from the reaction frame after the impact (the impact's
 last pose goes on) into the idle over ``EDGE_SECONDS``, and out of it into the reaction's
 loop range over the same, so its last frame is the reaction's last loop frame and the
-recovery plays on from there.
+recovery plays on from there.  The report's ``loop_material`` is "idle clip"; its
+``loop_note`` says only what had to be done to make the idle loop (a grown threshold).
 """
 
 from __future__ import annotations
@@ -47,7 +48,6 @@ class IdleMaterial:
     source_first: int     # the idle clip's frame (at the output rate) that ``first`` shows
     reaction_frames: int  # the reaction's own frames (before the hold and the idle)
     name: str             # the idle clip's name
-    note: str             # how it was prepared (for the report)
 
 
 def _check(idle, reaction: Motion) -> None:
@@ -101,11 +101,7 @@ def attach(ctx: Context, idle: Motion) -> Context:
     tail = concat([hold, part], R)
     world = tuple(np.concatenate((a, b)) for a, b in zip(ctx.reaction_world, tail.forward_kinematics()))
     N = R.num_frames
-    how = "retargeted onto the output skeleton" if not idle.skeleton.same_structure(R.skeleton) else \
-        "on the output skeleton"
-    note = (f"made from the idle clip {idle.name or ''!r} (its frames {first}..{last} at {ctx.fps:g} fps, {how}); "
-            f"in the source frames the idle's frame {first} is reaction frame {N + pad}")
-    material = IdleMaterial(N + pad, N + pad + last - first, first, N, idle.name or "", note)
+    material = IdleMaterial(N + pad, N + pad + last - first, first, N, idle.name or "")
     return dataclasses.replace(ctx, reaction=concat([R, tail], R), reaction_world=world, idle=material,
                                ranges=dataclasses.replace(ctx.ranges, loop_material="idle clip"))
 
@@ -132,7 +128,7 @@ def _graphs(M: Motion, mat: IdleMaterial, s):
         else:
             return graph, {"speed_threshold": np.inf, "delta": np.inf, "tabu_seconds": tabu}, note
         threshold = cap * 2.0 ** (step + 1)
-        note = f"; transition threshold grown to {threshold:.3g} (the graph had no cycle)"
+        note = f"the idle's transition threshold grown to {threshold:.3g} (its graph had no cycle)"
     raise ValueError(f"idle clip {mat.name!r}: its {mat.last - mat.first + 1} frames cannot be looped: {error}")
 
 
@@ -181,7 +177,5 @@ def build(ctx: Context, impact: Impact, first_frame: int) -> hurt_loop.HurtLoop:
     sources.reaction_in[cut:] = shown[cut:]
     sources.reaction[cut:] = exit_at + np.arange(k_out)
     frames = np.rint(sources.reaction).astype(np.int64)
-    note = (f"{mat.note}; blended in over {k_in} frames from the impact's last pose and out over {k_out} into "
-            f"reaction frames {exit_at}..{rg.loop_last}{note}")
     return hurt_loop.HurtLoop(StagePart("hurt_loop", out.replace(name="hurt loop"), sources), frames, rep,
                               int(rg.loop_last), prepared, note)
