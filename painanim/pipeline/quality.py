@@ -138,6 +138,23 @@ def transition_list(stages, loop_frames, loop_first: int, source_frames, setting
     return sorted(out, key=lambda t: t[1])
 
 
+def _palm_figures(final: Motion, reach, hand_info: dict, world) -> dict:
+    """``palm_error_max`` (the palm as anyone measures it on the result,
+    ``anatomy.palm_point``), ``palm_error_contact`` (the contact the IK was given; they
+    differ by the fixed point's last step, well under a mm), ``held_frames`` and
+    ``unreachable_held_frames`` (see :func:`quality_figures`)."""
+    out = {}
+    target = _reach.impact_target(final, hand_info["bone"], hand_info["point"], world)
+    palm = anatomy.palm_point(final, reach.side)
+    held = (reach.weight >= 1.0) & reach.reachable
+    for key, c in (("palm_error_max", palm), ("palm_error_contact", reach.contact)):
+        err = np.linalg.norm(_reach.contact_positions(final, reach.joints[2], c, world) - target, axis=-1)
+        out[key] = float(err[held].max()) if held.any() else 0.0
+    out["held_frames"] = int((reach.weight >= 1.0).sum())
+    out["unreachable_held_frames"] = int(((reach.weight >= 1.0) & ~reach.reachable).sum())
+    return out
+
+
 def quality_figures(final: Motion, stages, source_frames, walk: Motion, reaction: Motion, settings: PainSettings,
                     fps: float, *, loop_frames, walk_aligned: Motion, full_return: int, reach=None,
                     hand_info=None, pop_table=None, reaction_world=None) -> dict:
@@ -187,16 +204,7 @@ def quality_figures(final: Motion, stages, source_frames, walk: Motion, reaction
         out["worst_frame"] = k
 
     if reach is not None:
-        # The palm as anyone measures it on the result (anatomy.palm_point), and the one the
-        # IK was given (they differ by the fixed point's last step, well under a mm).
-        target = _reach.impact_target(final, hand_info["bone"], hand_info["point"], world)
-        palm = anatomy.palm_point(final, reach.side)
-        held = (reach.weight >= 1.0) & reach.reachable
-        for key, c in (("palm_error_max", palm), ("palm_error_contact", reach.contact)):
-            err = np.linalg.norm(_reach.contact_positions(final, reach.joints[2], c, world) - target, axis=-1)
-            out[key] = float(err[held].max()) if held.any() else 0.0
-        out["held_frames"] = int((reach.weight >= 1.0).sum())
-        out["unreachable_held_frames"] = int(((reach.weight >= 1.0) & ~reach.reachable).sum())
+        out.update(_palm_figures(final, reach, hand_info, world))
 
     frames = np.asarray(loop_frames)
     w1 = max(1, int(round(REPEAT_WINDOW_SECONDS * fps)))
