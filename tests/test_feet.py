@@ -152,9 +152,9 @@ def test_feet_pass_turns_only_the_legs_there_and_keeps_bones(walk_off_runs):
     for a in c.ankles:
         legs |= {int(a), int(sk.parents[a]), int(sk.parents[sk.parents[a]])}
     assert joints and joints <= legs
-    assert frames.min() >= planted.stage("lower_return")[1] and frames.max() < planted.report.full_return_frame
-    _, a, b = planted.stage("hurt_loop")
-    assert not changed[a:planted.stage("recovery")[2] + 1].any()    # the seated reaction is left as it is
+    assert frames.min() >= planted.stage("hurt_loop")[1] and frames.max() < planted.report.full_return_frame
+    _, a, b = planted.stage("recovery")
+    assert not changed[a:b + 1].any()    # the get-up is the reaction as it is (the loop's feet have stepped back)
     np.testing.assert_array_equal(blended.base_motion.translations, planted.base_motion.translations)
     # bone lengths exact; the knee never straighter than full extension
     pos = planted.base_motion.world_positions()
@@ -283,3 +283,25 @@ def test_a_target_on_the_ankle_gives_the_leg_back_as_it_is():
                         world[1][:, leg[2]])
     moved = np.linalg.norm(m.replace(rotations=rot).world_positions() - world[0], axis=-1).max()
     assert moved < 0.01 * m.figure_height() / 1.7, f"a joint moved {100 * moved:.2f} cm"
+
+
+@pytest.mark.parametrize("take", ["lafan1/fallAndGetUp3_subject1.bvh", "lafan1/push1_subject2.bvh"])
+def test_the_hurt_loop_of_a_standing_take_keeps_its_feet_still(take):
+    """A LaFAN1 take's hurt loop stands still; its transitions blended two runs' feet apart
+    (glide 15-20x the take's own, slides of 10-12 cm): planted through them, the feet glide
+    at most a tenth of that (push) or 0.6 of it (fall: the loop's sway drags the feet, which
+    step when left 8 cm behind) and slide at most 3 cm (fall) or 9 cm (push: its straight
+    standing legs cannot reach further); the recovery after it is the take as it is."""
+    from painanim import pipeline
+    from painanim.settings import PainSettings
+
+    walk, reaction = _walk("bandai_normal", None), space.to_blender(read_clip(take))
+    blended = pipeline.make_it_hurt(walk, reaction, PainSettings(feet="blended")).report.quality
+    q = pipeline.make_it_hurt(walk, reaction).report.quality
+    st, bl = (next(s for s in x.stages if s.stage == "hurt_loop") for x in (q, blended))
+    assert st.glide <= (0.6 if "fall" in take else 0.1) * bl.glide, \
+        f"glide {100 * st.glide:.2f} cm/s (blended {100 * bl.glide:.2f})"
+    limit = (0.03 if "fall" in take else 0.09) * q.unit_scale
+    assert st.slide <= limit, f"slide {100 * st.slide:.1f} cm (blended {100 * bl.slide:.1f})"
+    rec = [s for s in q.stages if s.stage == "recovery"]
+    assert all(s.glide <= s.source_glide + 1e-9 for s in rec)

@@ -32,6 +32,7 @@ FPS = 30.0
 BODY = ("approach", "impact", "hurt_loop", "recovery", "lower_return", "return")
 HAND = ("hand_reach", "hand_hold", "hand_release")
 WIN = int(round(0.25 * FPS))
+PLANTED_DEGREES = 20.0   # the planted feet re-pose the hurt loop's legs (16 deg on the boxing loop)
 POP_LIMIT = 1.5
 
 
@@ -113,13 +114,24 @@ def _varied_joints(run):
     return {j for r in variation.TRUNK if (j := anatomy.role_index(sk, r, roles)) is not None}
 
 
+def _planted_joints(run):
+    """The legs (each thigh and every joint below it): the planted-feet pass re-poses them
+    in the hurt loop to hold a planted foot still (docs/design.md §9)."""
+    sk = run.result.motion.skeleton
+    roles = anatomy.detect_roles(sk)
+    return {j for side in "lr" if (t := anatomy.role_index(sk, f"thigh_{side}", roles)) is not None
+            for j in sk.descendants(t)}
+
+
 def _loop_source_frames(run):
     """The hurt loop's source frames read off the motion: natural frames whose timing is
     not varied play a reaction frame exactly (every joint but the root, the reaching arm
-    and the trunk the variation rocks); -1 inside blends and between two frames."""
+    and the trunk the variation rocks, the legs the planted feet re-pose); -1 inside
+    blends and between two frames."""
     _, first, last = run.stage("hurt_loop")
     sk = run.result.motion.skeleton
-    joints = [j for j in range(1, len(sk)) if j not in _arm_joints(run) and j not in _varied_joints(run)]
+    skip = _arm_joints(run) | _varied_joints(run) | _planted_joints(run)
+    joints = [j for j in range(1, len(sk)) if j not in skip]
     lo, hi = run.result.report.loop_range
     return _match_source(run, np.arange(first, last + 1), np.arange(lo, hi + 1), joints)
 
@@ -136,7 +148,8 @@ def _loop_played(run):
     tween = np.nonzero((seen < 0) & np.isnan(src[:, pipeline.REACTION_B]) & (pos != np.round(pos)))[0]
     if len(tween):
         sk = run.result.motion.skeleton
-        joints = [j for j in range(1, len(sk)) if j not in _arm_joints(run) and j not in _varied_joints(run)]
+        skip = _arm_joints(run) | _varied_joints(run) | _planted_joints(run)
+        joints = [j for j in range(1, len(sk)) if j not in skip]
         q = run.result.motion.rotations[first + tween][:, joints]
         p = resample.sample(run.R, pos[tween]).rotations[:, joints]
         ok = np.abs(np.abs(np.sum(q * p, -1)) - 1.0).max(axis=1) < 1e-9
@@ -242,19 +255,23 @@ def test_source_frames_are_what_the_motion_shows(runs, key):
     q = r.motion.rotations[:, joints]
     # The hurt loop's variation rocks the trunk (by at most SWAY_DEGREES in all): there
     # the other joints are checked exactly and the trunk within that.
+    # The legs there are re-posed by the planted feet (within PLANTED_DEGREES).
     _, lo, hi = run.stage("hurt_loop")
     rocked = np.zeros((len(src), len(joints)), dtype=bool)
     rocked[lo:hi + 1] = np.isin(joints, list(_varied_joints(run)))
+    planted = np.zeros_like(rocked)
+    planted[lo:hi + 1] = np.isin(joints, list(_planted_joints(run)))
     checked = {"walk": 0, "reaction": 0}
     for clip, col, other, motion in (("walk", 0, 2, run.W), ("reaction", 2, 0, run.R)):
         f = src[:, col]
         only = np.isfinite(f) & np.isnan(src[:, col + 1]) & np.isnan(src[:, other]) & (f == np.round(f))
         idx = np.nonzero(only)[0]
         dot = np.clip(np.abs(np.sum(q[idx] * motion.rotations[f[idx].astype(int)][:, joints], -1)), 0.0, 1.0)
-        d = np.where(rocked[idx], 0.0, 1.0 - dot)
+        d = np.where(rocked[idx] | planted[idx], 0.0, 1.0 - dot)
         assert d.max() < 1e-9, (clip, idx[np.argmax(d.max(1))])
-        turn = np.degrees(2.0 * np.arccos(dot))[rocked[idx]]
-        assert turn.max(initial=0.0) <= variation.SWAY_DEGREES + 1e-6
+        turn = np.degrees(2.0 * np.arccos(dot))
+        assert turn[rocked[idx]].max(initial=0.0) <= variation.SWAY_DEGREES + 1e-6
+        assert turn[planted[idx]].max(initial=0.0) <= PLANTED_DEGREES
         checked[clip] = len(idx)
     # Most frames are plain source frames (the rest are blends).
     assert checked["walk"] > 0.15 * len(src) and checked["reaction"] > 0.4 * len(src)
@@ -400,8 +417,11 @@ def test_lower_body_follows_the_loop_until_theta_lower(runs, key):
     nat = np.nonzero((played >= 0) & np.isnan(r.extras["source_frames"][first:last + 1, pipeline.REACTION_B]))[0]
     assert len(nat) > 0.5 * (last - first + 1)
     shown = resample.sample(run.R, played[nat]).rotations[:, lower]
-    d = np.abs(np.abs(np.sum(r.motion.rotations[first + nat][:, lower] * shown, -1)) - 1)
-    assert d.max() < 1e-9
+    dot = np.clip(np.abs(np.sum(r.motion.rotations[first + nat][:, lower] * shown, -1)), 0.0, 1.0)
+    legs = np.isin(lower, list(_planted_joints(run)))
+    assert (1.0 - dot[:, ~legs]).max(initial=0.0) < 1e-9
+    # the legs, re-posed to hold planted feet, within a few degrees of the loop's
+    assert np.degrees(2.0 * np.arccos(dot[:, legs])).max() <= PLANTED_DEGREES
     # No walk anywhere in the body from the end of the impact blend to the lower return.
     src = r.extras["source_frames"]
     blend_end = run.stage("impact")[1] + round(PainSettings().blend_seconds * FPS)

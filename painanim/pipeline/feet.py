@@ -24,9 +24,9 @@ takes that out:
   What the result adds on top (the blend's slide, and its swivel of the foot about the
   up axis) is summed into an offset of the whole foot; where the result is one clip as
   it is, the offset does not change (and is zero if the stance started there).  A foot
-  that both runs of one clip blended into each other plant (a jump of the walk's loop)
-  stays put through the blend (their own small drifts, mixed, would add up).  Its
-  height and tilt are the sources' (both clips stand on one floor): a foot planted in
+  that both runs of one clip blended into each other plant (a jump of the walk's loop, a
+  hurt loop's transition) stays put through the blend (their own small drifts, mixed,
+  would add up).  Its height and tilt are the sources' (both clips stand on one floor): a foot planted in
   every clip is put at their pivot height and foot pitch, a landed one is raised to its
   planted height (the feeding clips' own, mixed by their share: two rigs' ankles stand
   at different heights on one floor) if the blend sinks it.
@@ -40,10 +40,12 @@ takes that out:
 - *Continuity:* when the foot lifts, the offset eases out to zero over
   ``EASE_SECONDS`` (a foot that lands again before that carries the rest on); height
   and tilt ease out after a lift and in before a landing.
-- *Where:* in ``PLANTED_STAGES`` (the walk-off: the hurt pose's feet into the restarting
-  walk's, and the walk's loop jumps there) up to the frame the caller gives (the upper
-  body back in the walk: from there on the result is the aligned walk, §9), the offsets
-  easing to zero over ``EASE_SECONDS`` before any other frame.
+- *Where:* in ``PLANTED_STAGES`` (the hurt loop's transitions, two runs of the reaction
+  blended; the walk-off: the hurt pose's feet into the restarting walk's, and the walk's
+  loop jumps there) up to the frame the caller gives (the upper body back in the walk:
+  from there on the result is the aligned walk, §9), the offsets easing to zero over
+  ``EASE_SECONDS`` before any other frame.  The recovery after the loop is the reaction
+  as it is (the loop's feet have stepped back before it).
 - *Leg IK:* on every frame with an offset, thigh and shin are turned by the two-bone
   solver (:func:`painanim.ik.two_bone_ik`) to put the ankle on the offset ankle, the
   knee bending about its own hinge (fixed in the thigh, :func:`painanim.reach.elbow_hinge`)
@@ -80,7 +82,7 @@ SETTLE_REACH = 0.01     # m (1.7 m body): a foot held this far off the body's st
 SETTLE_SECONDS = 0.5    # ... landing this long before the end
 KEEP_REACH = 0.02       # a foot moved this share of the leg's length gets the legs' soft reach in full
 WALK_LEGS_STAGES = ("lower_return", "return")   # the legs there are the walk's alone
-PLANTED_STAGES = ("lower_return", "return")   # where the blends make feet slide: the walk-off
+PLANTED_STAGES = ("hurt_loop", "lower_return", "return")   # where blends make feet slide: loop, walk-off
 
 
 @dataclass(frozen=True)
