@@ -81,3 +81,15 @@ def ratio(kind: str, t_b) -> np.ndarray:
     if t_b == 1:
         return np.array([1.0])
     return curve(kind, np.arange(t_b) / (t_b - 1))
+
+
+def frames_to(mask) -> np.ndarray:
+    """``(n,)`` int: frames from each frame to the nearest True of the bool ``mask``
+    ``(n,)`` (0 on its True frames; at least one has to be True): what an ease from or
+    towards a set of frames is measured by."""
+    mask = np.asarray(mask, dtype=bool)
+    idx = np.flatnonzero(mask)
+    i = np.arange(len(mask))
+    pos = np.clip(np.searchsorted(idx, i), 0, len(idx) - 1)
+    lo = idx[np.maximum(pos - 1, 0)]
+    return np.minimum(np.abs(i - lo), np.abs(i - idx[pos]))

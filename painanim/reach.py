@@ -418,12 +418,20 @@ class HeadRoom:
                         None if self.turn is None else self.turn[idx])
 
 
+def _chain_kinematics(motion: Motion, rotations, joint: int) -> tuple:
+    """``(chain, positions (F, C, 3), rotations (F, C, 4))``: world positions and
+    rotations of the joints from the root down to ``joint`` (``chain``) with the local
+    ``rotations``, by FK along that chain alone (only it moved)."""
+    chain = motion.skeleton.chain(joint)
+    cpos, crot = forward_kinematics(np.array([-1] + list(range(len(chain) - 1))),
+                                    motion.translations[:, chain], rotations[:, chain])
+    return chain, cpos, crot
+
+
 def _arm_points(motion: Motion, rotations, arm: tuple, contact, tip) -> tuple:
     """``(shoulder, elbow, wrist, fingertip, palm)`` world positions ``(F, 3)`` with
     ``rotations``: FK along the chain from the root to the hand alone."""
-    chain = motion.skeleton.chain(arm[2])
-    cpos, crot = forward_kinematics(np.array([-1] + list(range(len(chain) - 1))),
-                                    motion.translations[:, chain], rotations[:, chain])
+    chain, cpos, crot = _chain_kinematics(motion, rotations, arm[2])
     a, b, c = (cpos[:, chain.index(j)] for j in arm)
     hand = crot[:, -1]
     return a, b, c, c + quat.rotate(hand, np.asarray(tip, dtype=float)), c + quat.rotate(hand, contact)
@@ -527,15 +535,9 @@ def _head_swivel(points, head: HeadRoom, active, window: int) -> np.ndarray:
 def _hold_ease(hold: np.ndarray, frames: int) -> np.ndarray:
     """``(F,)``: 0 off the ``hold`` frames, rising smoothly to 1 over ``frames`` frames
     from either end of each stretch of them (the reach and the release stay as solved)."""
-    n = len(hold)
-    off = np.nonzero(~hold)[0]
-    if len(off) == 0:
-        return np.ones(n)
-    idx = np.arange(n)
-    j = np.searchsorted(off, idx)
-    before = np.where(j > 0, idx - off[np.maximum(j - 1, 0)], n)
-    after = np.where(j < len(off), off[np.minimum(j, len(off) - 1)] - idx, n)
-    x = np.clip((np.minimum(before, after) - 0.5) / max(frames, 1), 0.0, 1.0)
+    if hold.all():
+        return np.ones(len(hold))
+    x = np.clip((curves.frames_to(~hold) - 0.5) / max(frames, 1), 0.0, 1.0)
     return np.where(hold, x * x * (3.0 - 2.0 * x), 0.0)
 
 
@@ -747,10 +749,7 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=Non
         rotations, turn = _clear_head(motion, rotations, arm, cl, w, world, head)
     out = motion.replace(skeleton=skel.copy(), translations=motion.translations.copy(), rotations=rotations,
                          warnings=list(motion.warnings))
-    # Only the chain from the root to the hand moved: FK along it alone.
-    chain = skel.chain(arm[2])
-    cpos, crot = forward_kinematics(np.array([-1] + list(range(len(chain) - 1))),
-                                    out.translations[:, chain], rotations[:, chain])
+    _, cpos, crot = _chain_kinematics(out, rotations, arm[2])
     err = norm(cpos[:, -1] + quat.rotate(crot[:, -1], cl) - goal)
     return HandReach(out, side, arm, cl, target, goal, w, bump, reachable, err, turn)
 

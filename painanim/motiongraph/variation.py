@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import anatomy, quat, resample
+from .. import anatomy, curves, quat, resample
 from ..motion import Motion
 
 WARP = 0.1                   # playback speed 0.9-1.1x
@@ -64,17 +64,8 @@ def steady_weights(n: int, fps: float, frames, before: int, after: int) -> np.nd
     if not hold.any():
         return np.ones(n)
     k = max(1, int(round(STEADY_EASE_SECONDS * fps)))
-    x = np.clip(_distance_to(hold) / k, 0.0, 1.0)
+    x = np.clip(curves.frames_to(hold) / k, 0.0, 1.0)
     return 0.5 * (1.0 - np.cos(np.pi * x))
-
-
-def _distance_to(mask: np.ndarray) -> np.ndarray:
-    """``(n,)``: frames from each frame to the nearest True of ``mask`` (one has to be)."""
-    idx = np.flatnonzero(mask)
-    i = np.arange(len(mask))
-    pos = np.clip(np.searchsorted(idx, i), 0, len(idx) - 1)
-    lo = idx[np.maximum(pos - 1, 0)]
-    return np.minimum(np.abs(i - lo), np.abs(i - idx[pos]))
 
 
 def time_warp(n: int, fps: float, rng, warp: float = WARP, steady=None) -> np.ndarray:

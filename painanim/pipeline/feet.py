@@ -330,15 +330,9 @@ def _window(stages, num_frames: int, until, ease: int) -> np.ndarray:
         if name in PLANTED_STAGES:
             inside[first:last + 1] = True
     inside[num_frames if until is None else max(0, int(until)):] = False
-    idx = np.arange(num_frames)
-    out_idx = np.nonzero(~inside)[0]
-    if len(out_idx) == 0:
+    if inside.all():
         return np.ones(num_frames)
-    pos = np.searchsorted(out_idx, idx)
-    after = out_idx[np.minimum(pos, len(out_idx) - 1)]
-    before = out_idx[np.maximum(pos - 1, 0)]
-    gap = np.minimum(np.where(after >= idx, after - idx, num_frames), np.where(before <= idx, idx - before, num_frames))
-    return curves.curve("ease_in_out", np.clip(gap / (ease + 1), 0.0, 1.0))
+    return curves.curve("ease_in_out", np.clip(curves.frames_to(~inside) / (ease + 1), 0.0, 1.0))
 
 
 def _legs(motion: Motion, c: contacts.FootContacts) -> list:
