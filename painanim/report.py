@@ -299,6 +299,7 @@ class PainReport(_Record):
     event_reason: str = ""              # why that event (or why none)
     events: list[EventSummary] = field(default_factory=list)  # the clip's hits, pushes, falls (numbered from 0)
     loop_material: str = ""             # stationary stretch / settled tail / given
+    loop_source: str = ""               # which clip and span it loops, in words ("idle clip 'Idle', ...")
     loop_note: str = ""                 # what was done to make it loop, if anything
     impact_side: str = ""               # the side of the struck bone the hand goes to
     impact_side_reason: str = ""        # ... and why

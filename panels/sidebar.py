@@ -303,8 +303,10 @@ def draw_last_bake(layout, rep) -> None:
         return
     body.label(text=f"Palm to target: {_length(rep, rep.palm_error_max or 0.0)} (held frames)")
     body.label(text=f"Worst jump: {rep.worst_pop_ratio:.2f}x the clips around it")
-    body.label(text=f"Hurt loop: {rep.loop.frames / rep.fps:.1f} s from {rep.loop_material}, "
-                    f"{rep.loop.transitions_used} transitions")
+    body.label(text=f"Hurt loop: {rep.loop.frames / rep.fps:.1f} s, {rep.loop.transitions_used} transitions, "
+                    f"from")
+    for line in wrap(rep.loop_source or rep.loop_material, EVENT_LINE):
+        body.label(text=line, icon="BLANK1")
     body.label(text=f"Back to the walk: {_length(rep, rep.final_walk_error)}")
     for text, bad in rep.quality.lines() if rep.quality is not None else ():   # docs/design.md §8, flagged
         body.label(text=text, icon="ERROR" if bad else "BLANK1")

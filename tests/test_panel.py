@@ -380,6 +380,7 @@ def test_the_last_bake_lists_the_events_and_a_picked_one_is_baked(bl):
     chosen = next(n for n, ev in enumerate(rep.events) if ev.peak == rep.event.peak and ev.kind == rep.event.kind)
     assert _why(labels) == f"Why: {rep.event_reason}"
     assert all(len(t) <= sidebar.EVENT_LINE for t in _why(labels, lines=True))   # wrapped to the sidebar
+    assert rep.loop_source in " ".join(labels)          # the Figures box names the loop's clip and span
     other = next(n for n, ev in enumerate(rep.events) if n != chosen and ev.kind in ("hit", "push"))
     p.use_reaction_event, p.reaction_event = True, other
     assert bpy.ops.painanim.bake_pain() == {"FINISHED"}

@@ -69,3 +69,25 @@ def test_notices_lead_with_what_to_look_at(result):
     assert notes[0].startswith("No hit found in the reaction clip")
     bad = report.PainReport.from_dict(dict(result.report.to_dict(), palm_error_max=0.05 * result.report.figure_height))
     assert any("palm misses the impact point by 8.5 cm" in n for n in bad.notices())
+
+
+def test_the_report_says_which_clip_and_span_the_loop_is_made_from(result):
+    rep = result.report
+    fps = rep.fps
+    a, b = rep.loop_range
+    assert rep.loop_source == (f"the reaction clip, its {rep.loop_material}, {a / fps:.2f}-{b / fps:.2f} s")
+    assert report.PainReport.from_json(rep.to_json()).loop_source == rep.loop_source
+
+
+def test_an_idle_clip_is_named_in_the_report_with_its_span():
+    """The loop made from an idle clip: the report names that clip and the seconds of it
+    looped (the CMU take's standing end, 805..993 at 120 fps = 6.71-8.28 s)."""
+    walk = read_clip("bandai/bandai_d2_walk_normal.bvh")
+    stagger = read_clip("assimp/boxing_hit_stagger_fall_getup.bvh").frames(1980, 2151)
+    idle = read_clip("cmu/cmu_131_01_start_walk_stop.bvh")
+    rep = pipeline.make_it_hurt(walk, stagger, PainSettings(idle_range=(805, 993)), idle=idle).report
+    assert rep.loop_material == "idle clip"
+    name, span = rep.loop_source.split(", ")[0], rep.loop_source.split(", ")[1]
+    assert name == f"idle clip {idle.name!r}" and idle.name
+    first, last = (float(x) for x in span.removesuffix(" s of it").split("-"))
+    assert abs(first - 805 / 120) < 1 / 30 + 1e-9 and abs(last - 993 / 120) < 1 / 30 + 1e-9

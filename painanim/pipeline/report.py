@@ -31,6 +31,18 @@ def _schedule(ctx: Context) -> PainSchedule:
                         lower_frame=int(sch.lower_frame), upper_frame=int(sch.upper_frame))
 
 
+def _loop_source(ctx: Context) -> str:
+    """Where the hurt loop's material comes from, for the artist: the idle clip by name
+    or the reaction's stretch, with the span in seconds of that clip."""
+    rg, fps, mat = ctx.ranges, ctx.fps, ctx.idle
+    if mat is not None:
+        a = mat.source_first
+        b = a + mat.last - mat.first
+        return f"idle clip {mat.name!r}, {a / fps:.2f}-{b / fps:.2f} s of it"
+    what = "the given loop range" if rg.loop_material == "given" else f"its {rg.loop_material}"
+    return f"the reaction clip, {what}, {rg.loop_first / fps:.2f}-{rg.loop_last / fps:.2f} s"
+
+
 def build_report(ctx: Context, loop: HurtLoop, rec: Recovery, arm: Hand, figures: dict, stages, final: Motion,
                  hand_joints, full_return: int, seconds: dict) -> PainReport:
     """The report: the ranges chosen, the quality figures, the hand, the stages."""
@@ -53,6 +65,6 @@ def build_report(ctx: Context, loop: HurtLoop, rec: Recovery, arm: Hand, figures
         stage_seconds={st[0]: (st[2] - st[1] + 1) / fps for st in stages}, frames=final.num_frames,
         full_return_frame=int(full_return), pain=_schedule(ctx), loop=_loop_summary(ctx, loop, rec),
         event=event, event_reason=rg.event_reason, events=[summary(e) for e in rg.events],
-        loop_material=rg.loop_material, loop_note=loop.note,
+        loop_material=rg.loop_material, loop_source=_loop_source(ctx), loop_note=loop.note,
         impact_side=arm.impact_side, impact_side_reason=arm.impact_reason, unit=final.unit,
         figure_height=float(final.figure_height()), **figures)
