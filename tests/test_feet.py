@@ -305,3 +305,39 @@ def test_the_hurt_loop_of_a_standing_take_keeps_its_feet_still(take):
     assert st.slide <= limit, f"slide {100 * st.slide:.1f} cm (blended {100 * bl.slide:.1f})"
     rec = [s for s in q.stages if s.stage == "recovery"]
     assert all(s.glide <= s.source_glide + 1e-9 for s in rec)
+
+
+def test_a_foot_the_walk_off_blends_through_the_floor_is_lifted_out_of_it():
+    """The LaFAN1 get-up (its frames 276-420) ends crouched: the walk-off blends its legs
+    joint by joint into the Bandai walk's and swung the left foot 21 cm under the floor
+    (CMU walk: 22 cm). A free foot the blend puts below its planted height is lifted out."""
+    from painanim import pipeline
+    from painanim.settings import PainSettings
+
+    getup = space.to_blender(read_clip("lafan1/fallAndGetUp3_subject1.bvh").frames(276, 420))
+    walk = _walk("bandai_normal", None)
+    for feet, worst in (("blended", -0.15), ("planted", -0.015)):
+        r = pipeline.make_it_hurt(walk, getup, PainSettings(feet=feet))
+        _, first, last = r.stage("lower_return")
+        deepest = contacts.foot_points(r.base_motion)[first:last + 1, :, 2].min() - r.report.quality.reaction_floor
+        scale = r.motion.figure_height() / 1.7
+        assert (deepest < worst * scale) if feet == "blended" else (deepest > worst * scale), \
+            f"{feet}: a foot point {100 * deepest:.1f} cm under the floor"
+
+
+@pytest.mark.parametrize("name", list(WALKS))
+def test_a_walk_played_as_it_is_comes_back_as_it_is(name):
+    """A result that is the walk frame for frame (its legs the walk's alone) is given back
+    unchanged: its feet move as the walk's, stand where the walk's stand, and a free foot
+    the walk itself dips below its planted height (the CMU walk's toe, 5 cm on a few frames
+    of the swing) is left there, not lifted (a lift that was not eased, one frame on and off)."""
+    from painanim.pipeline import feet
+    from painanim.pipeline.sources import SourceFrames
+
+    walk = _walk(name)
+    n = walk.num_frames
+    none = SourceFrames.empty(n)
+    sources = SourceFrames(np.arange(n, dtype=float), none.walk_in, none.reaction, none.reaction_in)
+    got = feet.plant_feet(walk, sources, [("lower_return", 0, n - 1)], walk, walk).motion
+    moved = np.abs(contacts.foot_points(got) - contacts.foot_points(walk)).max()
+    assert moved < 1e-6 * walk.figure_height(), f"a foot point moved {100 * moved:.2f} cm"

@@ -29,7 +29,11 @@ takes that out:
   would add up).  Its height and tilt are the sources' (both clips stand on one floor): a foot planted in
   every clip is put at their pivot height and foot pitch, a landed one is raised to its
   planted height (the feeding clips' own, mixed by their share: two rigs' ankles stand
-  at different heights on one floor) if the blend sinks it.
+  at different heights on one floor) if the blend sinks it.  A free foot the blend puts
+  more than ``FLOOR_SLACK`` below its planted height and below where the clips put it
+  (a crouched pose's legs blended joint by joint into the walk's swing it through the
+  floor) is lifted by the difference; a clip's own dip (a toe through the floor on a
+  frame of its swing) is left as it is.
 - *Steps:* a planted foot left more than ``STEP_REACH`` from where the blend puts it
   steps there instead of being dragged or stretching the leg: over ``STEP_SECONDS`` it
   is free, leaving the held spot at rest (the offset that holds it, eased out) along an
@@ -78,6 +82,7 @@ STEP_SECONDS = 0.3      # ... over this time
 STEP_HEIGHT = 0.04      # m: how high the foot lifts in that step
 STEEP_DEGREES = 45.0    # a foot steeper than this has no heading to keep
 KNEE_SOFTNESS = 0.03    # the legs' soft reach starts this share of full extension short of it
+FLOOR_SLACK = 0.01      # m (1.7 m body): a free foot the blend sinks deeper than this is lifted
 SETTLE_REACH = 0.01     # m (1.7 m body): a foot held this far off the body's steps before the window ends
 SETTLE_SECONDS = 0.5    # ... landing this long before the end
 KEEP_REACH = 0.02       # a foot moved this share of the leg's length gets the legs' soft reach in full
@@ -481,6 +486,8 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
     # or it rests there slowly): raised to its planted height if below it, tilted as blended
     # (on its heel, raised so that neither the heel nor the toe is below its own)
     sunk = np.maximum(rest - lowest, 0.0)
+    # a free foot the blend puts through the floor, deeper than the clips put it, is lifted out
+    deep = np.maximum(np.minimum(sunk, np.nan_to_num(heights - z)).max(axis=-1) - FLOOR_SLACK * unit, 0.0)
     sunk[..., 0] = sunk.max(axis=-1)
     gaps = np.where(every, heights - z, sunk)
     pitch_gaps = np.where(every.all(axis=-1), pitches - f_pitch, np.nan)
@@ -500,8 +507,9 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
         move[:, side], held[:, side], arc = _offsets(on_heel | down[1][:, side], np.where(
             on_heel[:, None], excess[:, side, 0], excess[:, side, 1]), ease, reach, step, settle, busy)
         heel[:, side] = on_heel & held[:, side]
-        move[:, side, u] = (_levels(held[:, side], np.where(heel[:, side], gaps[:, side, 0], gaps[:, side, 1]), ease)
-                            + STEP_HEIGHT * unit * arc)
+        lift = _levels(held[:, side], np.where(heel[:, side], gaps[:, side, 0], gaps[:, side, 1]), ease)
+        move[:, side, u] = np.where(held[:, side], lift, np.maximum(lift, deep[:, side])) \
+            + STEP_HEIGHT * unit * arc
         tilt[:, side] = _levels(held[:, side], pitch_gaps[:, side], ease)
     return move * window[:, None, None], tilt * window[:, None], heel, held & down[1]
 
