@@ -23,7 +23,7 @@ Nothing here mutates its inputs.
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import json
 import re
 from dataclasses import dataclass, field
@@ -644,7 +644,10 @@ def detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:
         if len(_DETECT_CACHE) >= _DETECT_CACHE_SIZE:
             _DETECT_CACHE.pop(next(iter(_DETECT_CACHE)))
         hit = _DETECT_CACHE[key] = _detect(skeleton, None)
-    return copy.deepcopy(hit)
+    # A copy of each container (the roles are names: strings), not a deep copy: asked for
+    # on every role lookup, a deep copy cost more than the lookups.
+    return dataclasses.replace(hit, roles=dict(hit.roles), unmapped=list(hit.unmapped), guessed=list(hit.guessed),
+                               overridden=list(hit.overridden))
 
 
 def _detect(skeleton: Skeleton, overrides: dict = None) -> RoleMap:

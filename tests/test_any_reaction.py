@@ -127,12 +127,14 @@ def test_given_points_win_and_a_clip_without_a_blow_keeps_the_papers_rear_point(
 
 
 def test_a_side_the_arm_cannot_hold_gives_way_to_the_rear():
-    """The boxer is struck from the left: the right hand holds the left of the head; the
-    left hand, whose elbow would swing round holding its own side, holds the rear."""
+    """The boxer is struck from the left.  The left hand, whose elbow would swing round
+    holding its own side, holds the rear; so does the right hand, whose arm would pass
+    through the head reaching across to the left of it."""
     walk, box = read_clip(WALKS["cmu"]), read_clip(BOXING)
     right = pipeline.make_it_hurt(walk, box, PainSettings(hand="right")).report
     left = pipeline.make_it_hurt(walk, box, PainSettings(hand="left")).report
-    assert right.impact_side == right.event.from_side == "left"
+    assert right.event.from_side == "left"
+    assert right.impact_side == "back" and "reaching across" in right.impact_side_reason
     assert left.impact_side == "back" and "cannot hold that side" in left.impact_side_reason
     for rep in (right, left):
         assert rep.hand_options.arm_swing_ratio <= 1.5 and max(rep.hand_options.pop_ratio) <= 1.25

@@ -127,7 +127,10 @@ def test_a_mirrored_take_mirrors_the_events_and_the_side():
     plain = pipeline.make_it_hurt(walk, box, PainSettings(hand="right"))
     r = pipeline.make_it_hurt(walk, mir, PainSettings(hand="left"))
     _complete(r)
-    assert plain.report.impact_side == "left" and r.report.impact_side == "right"
+    assert (plain.report.hand, r.report.hand) == ("right", "left")
+    assert swap[plain.report.impact_side] == r.report.impact_side
+    assert plain.report.impact_side_reason.replace("right", "?").replace("left", "right").replace("?", "left") == \
+        r.report.impact_side_reason
     assert plain.report.hit_frame == r.report.hit_frame
     assert plain.report.reaction_range == r.report.reaction_range
 

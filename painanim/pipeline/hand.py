@@ -414,7 +414,8 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
     rear of the head (held by that hand) when that holds better, unless with
     ``hand="auto"`` the other hand holds that side with its arm no deeper in the head
     than the rear's hold (reaching across, an arm may pass through the head); the
-    reason says so.  ``clips``:
+    reason says so.  A hand the settings chose that would reach across the head to the
+    far side holds the rear of the head when its arm goes less deep into the head there.  ``clips``:
     ``(walk, reaction)`` as prepared (result skeleton and rate), whose arm the release
     may not outrun."""
     rolemap = _blend._detect_roles(base.skeleton)
@@ -422,6 +423,14 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
     body = _body_of(base, s, rolemap, world)
     hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world, clips, body)
     lateral = struck_from in ("left", "right") and s.impact_point is None
+    if lateral and s.hand != "auto" and hand.side != struck_from and _head_depth(hand, body) > 0.0:
+        # the hand the settings chose reaches across the head to the far side: the rear of
+        # the head instead, when its arm goes less deep into the head there
+        rear = _solve(base, s, plan, windows, pops, None, rolemap, world, clips, body)
+        if _head_depth(rear, body) < _head_depth(hand, body):
+            why = (f"the blow came from the {struck_from}, but the {hand.side} arm (the Hand setting) would pass "
+                   f"through the head reaching across to that side: the rear of the head")
+            return dataclasses.replace(rear, impact_reason=why)
     if not (lateral and _failure(hand) > 1.0):
         if lateral and s.hand == "auto":
             why = f"the blow came from the {struck_from}; the {hand.side} hand holds it (the hand on that side)"
