@@ -7,8 +7,9 @@ root).  Everything printed is measured in this run, on this machine:
      skeleton: the CMU walk and the boxing clip retargeted onto the walk's skeleton
      (``settings.skeleton = "walk"``), ``stationary_seconds`` chosen (by trial runs,
      not timed) so that the result has exactly 2,400 frames.  The call itself is timed
-     (best of 3: other work on the machine only adds time), retargeting included, and
-     the breakdown of ``result.report.seconds`` printed.  Target: < 1 s (wall time, best
+     (best of 3: other work on the machine only adds time), retargeting included, the
+     hurt loop's cache emptied before each run, and the breakdown of
+     ``result.report.seconds`` printed.  Target: < 1 s (wall time, best
      of 5; the run's CPU time is printed too).
   2. The hurt loop's motion graph (``motiongraph.build_graph`` + ``random_walk``) on
      5,000 frames: the boxing clip sampled at 5,000 evenly spaced times (real motion,
@@ -41,6 +42,7 @@ if str(ROOT) not in sys.path:
 
 from painanim import bvh, pipeline, resample  # noqa: E402
 from painanim import motiongraph as mg  # noqa: E402
+from painanim.pipeline import hurt_loop  # noqa: E402
 from painanim.settings import PainSettings  # noqa: E402
 
 MOCAP = ROOT / "tests" / "data"
@@ -115,7 +117,12 @@ def _settings_for(walk, boxing, frames: int) -> PainSettings:
 def bench_pipeline() -> bool:
     walk, boxing = _read(WALK), _read(BOXING)
     s = _settings_for(walk, boxing, FRAMES)
-    dt, cpu, result = best_with_cpu(5, lambda: pipeline.make_it_hurt(walk, boxing, s))
+
+    def bake():
+        hurt_loop.CACHE.clear()    # a bake from scratch: no hurt loop of an earlier run
+        return pipeline.make_it_hurt(walk, boxing, s)
+
+    dt, cpu, result = best_with_cpu(5, bake)
     m = result.motion
     rep = result.report
     ok = m.num_frames == FRAMES and len(m.skeleton) == 31 and dt < PIPELINE_TARGET_S

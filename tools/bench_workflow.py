@@ -1,7 +1,10 @@
 """Bench of the Blender workflow (called by tools/bench.py; also runs standalone).
 
-  1. ``bpy.ops.painanim.bake_pain`` end to end on a 2,400-frame result (sample clips).
-  2. A re-bake of a 600-frame result, the interactive case: target < 150 ms.
+  1. ``bpy.ops.painanim.bake_pain`` end to end on a 2,400-frame result (sample clips),
+     the hurt loop's cache emptied first.
+  2. A re-bake of a 600-frame result, the interactive case: target < 150 ms (nothing
+     changed, so the hurt loop comes from its cache); then re-bakes with a new loop seed
+     (the hurt loop made again), for what a change of the loop's settings costs.
   3. The same hand reach done the way a user otherwise would: Blender's IK constraint
      (chain of 2, a goal empty on the same path, a pole empty at the source elbow, the
      influence keyed to the reach profile, all keyed per frame) baked with
@@ -40,6 +43,7 @@ def _bake_with_length(ob, frames_wanted):
         bpy.ops.painanim.bake_pain()
         n = max(s.frame_end for s in p.stages)
         p.stationary_seconds += (frames_wanted - n) / 30.0
+    blender_env.sub("painanim.pipeline.hurt_loop").CACHE.clear()   # timed from scratch
     t = time.perf_counter()
     bpy.ops.painanim.bake_pain()
     dt = time.perf_counter() - t
@@ -76,7 +80,25 @@ def bench_bake() -> bool:
           f"{np.median(times) * 1000:.0f} ms, CPU of the best {cpus[int(np.argmin(times))] * 1000:.0f} ms "
           f"(target < 150 ms: {'ok' if ok else 'BELOW TARGET'})")
     print("  by stage (last re-bake): " + _stage_costs(ob.painanim.last_bake().seconds))
+    _rebake_new_loop(ob)
     return ok
+
+
+def _rebake_new_loop(ob) -> None:
+    """Re-bakes that change the loop's seed, so the hurt loop is made again (the re-bakes
+    above change nothing it reads, so it comes from its cache, pipeline.memo)."""
+    import bpy
+
+    times = []
+    for _ in range(3):
+        ob.painanim.seed += 1
+        t = time.perf_counter()
+        bpy.ops.painanim.bake_pain()
+        times.append(time.perf_counter() - t)
+    n = max(s.frame_end for s in ob.painanim.stages)
+    print(f"re-bake of {n} frames with a new loop seed (the hurt loop made again): best {min(times) * 1000:.0f} ms "
+          f"of 3, median {np.median(times) * 1000:.0f} ms")
+    print("  by stage (last of these): " + _stage_costs(ob.painanim.last_bake().seconds))
 
 
 def bench_ik_baseline(frames_wanted: int, target: bool = True) -> bool:

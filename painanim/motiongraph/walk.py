@@ -133,8 +133,10 @@ class _Walk:
     within the horizon of its end, or after the plan failed) and ``level``, the index
     into ``END_LEVELS`` of how far from the best end it may land; ``retries`` (roll-backs
     in a row), ``span`` (how far the next one goes back) and ``ok_until`` (the frame
-    past the dead end that caused them); and the figures in ``info``.  Nothing here
-    touches the graph.
+    past the dead end that caused them); and the figures in ``info``.  Per node, made
+    when first needed and never changed: its out-edges split into natural and
+    transition ones (:meth:`out_edges`) and the ways out of its natural run
+    (:meth:`_run_exits`).  Nothing here touches the graph.
     """
 
     def __init__(self, graph: MotionGraph, num_frames: int, rng, base: int, end_dist: np.ndarray, *,
@@ -143,6 +145,8 @@ class _Walk:
         self.targets, self.is_tr, self.src = graph.targets, graph.transition, graph.sources
         self.N = graph.num_nodes
         self.run_end = _run_ends(graph)
+        self.run_end_list = self.run_end.tolist()
+        self._exits, self._split = {}, {}   # per node, made when first needed (escapes, out_edges)
         self.weights = np.exp(-3.0 * graph.costs / max(graph.d_threshold, 1e-300))
         self.num_frames, self.rng, self.base, self.end_dist = num_frames, rng, base, end_dist
         self.tabu, self.lookahead, self.min_run, self.p_jump = tabu, 2 * tabu + 2, min_run, p_jump
@@ -222,32 +226,61 @@ class _Walk:
         self.retries, self.span = 0, self.tabu
         return e
 
-    def free(self, edges: np.ndarray, t: int) -> np.ndarray:
-        """Transition edges whose target was not played within the tabu window."""
-        return edges[t - self.last_visit[self.targets[edges]] > self.tabu]
+    def free(self, edges: np.ndarray, t: int, targets: np.ndarray = None) -> np.ndarray:
+        """Transition edges whose target (``targets``, when given: theirs) was not played
+        within the tabu window."""
+        targets = self.targets[edges] if targets is None else targets
+        return edges[self.last_visit[targets] < t - self.tabu]
 
     def escapes(self, v: int, t: int, steps_left: int) -> bool:
         """Whether a walk at node ``v`` at time ``t`` can leave its natural run by a free
         transition, if it plays the run on naturally, or ends within it (``steps_left``
         more frames).  Looks ``lookahead`` nodes ahead; farther than that, the run itself
         ages every target out of the tabu window."""
-        end = self.run_end[v]
-        if end - v > self.lookahead or end - v >= steps_left:
+        span = self.run_end_list[v] - v
+        if span > self.lookahead or span >= steps_left:
             return True
-        g = self.g
+        exits = self._exits.get(v)
+        if exits is None:
+            exits = self._exits[v] = self._run_exits(v)
+        always, ahead, w = exits
+        # A jump from the run's node s onto w (s - v steps on) is free when its target was
+        # last played more than the tabu window before: t + ahead - last_visit[w] > tabu.
+        return always or (len(w) > 0 and bool((ahead - self.last_visit[w] > self.tabu - t).any()))
+
+    def _run_exits(self, v: int) -> tuple:
+        """``(always, ahead, w)``: the transitions out of the natural run from node ``v``
+        on (to its ``run_end``) that leave it (a skip ahead within the same run only
+        brings the same dead end nearer): ``always`` when one lands on a node the walk
+        plays on the way longer than the tabu window before it jumps; the others' steps
+        ahead of ``v`` and targets."""
+        g, end = self.g, self.run_end_list[v]
         lo, hi = g.indptr[v], g.indptr[end + 1]
         tr = np.nonzero(g.transition[lo:hi])[0] + lo
-        if len(tr) == 0:
-            return False
-        s = self.src[tr]
-        w = g.targets[tr]
-        # A skip ahead within the same run only brings the same dead end nearer.
+        s, w = self.src[tr], g.targets[tr]
         leaves = (w < v) | (w > end)
         s, w = s[leaves], w[leaves]
-        t_s = t + (s - v)
         on_run = (w >= v) & (w <= s)  # played on the way, at its predicted time
-        lv = np.where(on_run, t + (w - v), self.last_visit[w])
-        return bool(np.any(t_s - lv > self.tabu))
+        always = bool(np.any(s[on_run] - w[on_run] > self.tabu))
+        return always, (s - v)[~on_run], w[~on_run]
+
+    def out_edges(self, cur: int, rem: int) -> tuple:
+        """``(natural, transitions, their targets)``: the out-edges of ``cur`` (in the
+        graph's order) that keep the planned ending reachable (all, without a plan)."""
+        split = self._split.get(cur)
+        if split is None:
+            edges = np.arange(self.g.indptr[cur], self.g.indptr[cur + 1])
+            natural, trans = edges[~self.is_tr[edges]], edges[self.is_tr[edges]]
+            split = self._split[cur] = (natural, self.targets[natural], trans, self.targets[trans])
+        natural, nat_tg, trans, tr_tg = split
+        if self.plan is None:
+            return natural, trans, tr_tg
+        _, tail, back = self.plan
+        if rem <= tail:
+            return natural, trans[:0], tr_tg[:0]
+        ok = back[rem - tail - 1]
+        keep = ok[tr_tg]
+        return natural[ok[nat_tg]], trans[keep], tr_tg[keep]
 
     def allowed(self, cur: int, rem: int) -> np.ndarray:
         """Out-edges of ``cur`` that keep the planned ending reachable (all, without a plan)."""
@@ -261,10 +294,9 @@ class _Walk:
 
     def choose(self, cur: int, t: int, rem: int, since_jump: int):
         """The next edge, or None when every way out is tabu."""
-        targets, is_tr, rng = self.targets, self.is_tr, self.rng
-        edges = self.allowed(cur, rem)
-        natural = edges[~is_tr[edges]]
-        free = self.free(edges[is_tr[edges]], t)
+        targets, rng = self.targets, self.rng
+        natural, trans, tr_tg = self.out_edges(cur, rem)
+        free = self.free(trans, t, tr_tg) if len(trans) else trans
         nat_ok = len(natural) > 0 and self.escapes(int(targets[natural[0]]), t, rem - 1)
         if len(natural) and (not len(free) or (nat_ok and (since_jump < self.min_run or rng.random() >= self.p_jump))):
             return int(natural[0])
@@ -277,7 +309,7 @@ class _Walk:
         if not nat_ok:
             # A skip ahead within a run that has no way out has none either.
             tg = targets[free]
-            free = free[(tg < cur) | (tg > self.run_end[cur])]
+            free = free[(tg < cur) | (tg > self.run_end_list[cur])]
         for e in free[:64]:
             if self.escapes(int(targets[e]), t, rem - 1):
                 return int(e)

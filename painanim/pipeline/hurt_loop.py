@@ -23,6 +23,7 @@ from ..motiongraph import variation
 from ..settings import PainSettings
 from .context import Context, StagePart
 from .impact import Impact
+from .memo import Memo
 from .sources import SourceFrames
 
 GROW_STEPS = 4         # a graph without a cycle: its threshold doubles at most this many times
@@ -163,19 +164,28 @@ def _shown(frames: np.ndarray, at: np.ndarray) -> tuple:
     return shown, other
 
 
+CACHE = Memo()     # the last few loops, for re-bakes that change other settings (pipeline.memo)
+
+
 def build(ctx: Context, impact: Impact, first_frame: int) -> HurtLoop:
     """The loop, starting on result frame ``first_frame``, as long as the schedule says,
-    on the first graph (:func:`_graphs`) from whose reference posture the walk can start.
+    on the first graph (:func:`_graphs`) from whose reference posture the walk can start;
+    a copy of the one a bake before made when the aligned reaction clip, the loop's
+    length, the rate, the ranges and the settings it reads are the same (``CACHE``).
     Raises ValueError naming ``loop_range`` when the stretch cannot be looped."""
-    s, rg = ctx.settings, ctx.ranges
     n_loop = ctx.schedule.loop_length(first_frame)
-    R_al = impact.reaction
+    return CACHE.call(_build, impact.reaction, (n_loop, ctx.fps), (ctx.settings, ctx.ranges))
+
+
+def _build(R_al: Motion, n_loop: int, fps: float, s: PainSettings, rg) -> HurtLoop:
+    """:func:`build` of ``n_loop`` frames over ``R_al`` (the aligned reaction) with the
+    settings ``s`` and the ranges ``rg``, at ``fps``."""
     graphs = _graphs(R_al, rg.loop_first, rg.loop_last, s, rg.loop_material, rg.loop_reference)
     for prepared, first, options, note in graphs:
         exit_frame = int(prepared.graph.frames[-1])
         loop, loop_rep = motiongraph.synthesize_loop(
             R_al, n_loop, first=first, last=rg.loop_last, seed=s.seed,
-            d_threshold=prepared.graph.d_threshold, blend_frames=blend_frames(s, ctx.fps), end_frame=exit_frame,
+            d_threshold=prepared.graph.d_threshold, blend_frames=blend_frames(s, fps), end_frame=exit_frame,
             prepared=prepared, **options)
         frames = np.asarray(loop_rep.frames, dtype=np.int64)
         if frames[0] == rg.loop_reference:
