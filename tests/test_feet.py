@@ -103,8 +103,10 @@ def walk_off_runs():
 
     boxing = space.to_blender(read_clip(BOXING))
     walk = space.to_blender(read_clip(WALKS["bandai_exhausted"]))
-    return (pipeline.make_it_hurt(walk, boxing, PainSettings(feet="blended")),
-            pipeline.make_it_hurt(walk, boxing, PainSettings()))
+    # the reaction to the clip's last frame (the boxer mid-step), held as the walk restarts
+    held = dict(reaction_range=(595 / 30, (boxing.num_frames - 1) / boxing.fps), range_unit="seconds")
+    return (pipeline.make_it_hurt(walk, boxing, PainSettings(feet="blended", **held)),
+            pipeline.make_it_hurt(walk, boxing, PainSettings(**held)))
 
 
 def _heel_slides(motion, contacts_, heel, first, stop):

@@ -41,9 +41,9 @@ def test_walk_stages_stand_on_the_reactions_floor(boxing, walk):
     pos = r.motion.world_positions()
     # the CMU walk's own stance height varies by ~3 cm along the clip (ankle and toe joints
     # against the toe tips contacts.floor_height also reads): its forward stretch (frames
-    # 133-187 at 30 fps), where the approach and the return play, gets that margin
+    # 133-187 at 30 fps), where the approach, the walk-off and the return play, gets that margin
     cmu = 0.035 if walk == "cmu" else 0.015
-    limits = {"approach": cmu, "lower_return": 0.015, "return": cmu}
+    limits = {"approach": cmu, "lower_return": cmu, "return": cmu}
     for name, limit in limits.items():
         _, a, b = r.stage(name)
         got = _stance_floor(r.motion, pos[a:b + 1])

@@ -19,6 +19,7 @@ from clips import read_clip as _read
 
 from painanim import anatomy, blend, pipeline, reach, resample, retarget, space
 from painanim.motiongraph import variation
+from painanim.pipeline import posture
 from painanim.settings import PainSettings
 
 BOXING = "assimp/boxing_hit_stagger_fall_getup.bvh"
@@ -433,7 +434,8 @@ def test_lower_body_follows_the_loop_until_theta_lower(runs, key):
     upper = [j for j in range(len(sk)) if j not in lower and j != 0 and j not in _arm_joints(run)]
     q = r.motion.rotations[f0 - 2:f1 + 1, upper]
     off = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q[2:] * q[1:2], -1)), 0, 1)))
-    assert off.max() < 20.0
+    # (the protective hunch, docs/design.md §6, bends the trunk on top)
+    assert off.max() < 20.0 + posture.HUNCH_DEGREES * max(posture.SHARES.values())
     step = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], -1)), 0, 1))) * FPS   # deg/s
     still = step.max(axis=1) < 1.0
     runs_still = np.diff(np.flatnonzero(np.diff(np.concatenate(([0], still, [0])))))[::2] if still.any() else [0]

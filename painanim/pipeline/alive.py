@@ -5,9 +5,10 @@ joints' angular speed exactly 0) and stopped a moving hand dead in one frame.  T
 is made of the last pose plus two layers, both starting from nothing so nothing jumps:
 
 * the motion it had, carried on and dying away: each upper-body joint keeps turning the
-  way it turned over the last frame, slowing exponentially (``DECAY_SECONDS``), so the
-  body comes to rest instead of stopping (the root and the legs, which blend into the
-  walk, keep the last pose);
+  way it turned over the last frame, slowing exponentially (``DECAY_SECONDS``, sooner for
+  a joint so fast that it would turn more than ``MAX_CARRY`` in all), so the body comes to
+  rest instead of stopping (the root and the legs, which blend into the walk, keep the
+  last pose);
 * breathing and sway: the trunk (spine, chest, neck, head) and the upper arms turn
   slightly about the body's left axis (``BREATH``) and forward axis (``SWAY``) at two
   unrelated rates, faded in over the same time, the way a standing person is never
@@ -40,10 +41,12 @@ def _carried(last_two: Motion, num_frames: int) -> np.ndarray:
     angle = quat.angle(d)
     axis = d[:, 1:] / np.maximum(np.linalg.norm(d[:, 1:], axis=-1, keepdims=True), 1e-12)
     tau = max(1.0, DECAY_SECONDS * last_two.fps)
-    t = np.arange(1, num_frames + 1, dtype=float)
+    # a fast joint keeps its speed and slows sooner: its travel (angle * tau) stays within MAX_CARRY
+    tau = np.clip(MAX_CARRY / np.maximum(angle, 1e-12), 1.0, tau)
+    t = np.arange(1, num_frames + 1, dtype=float)[:, None]
     s = tau * (1.0 - np.exp(-t / tau))                              # frames of travel, tending to tau
-    angle = np.minimum(angle, MAX_CARRY / tau)                      # a fast limb slows within MAX_CARRY
-    turn = quat.from_axis_angle(axis[None], angle[None] * s[:, None])
+    angle = np.minimum(angle, MAX_CARRY)                            # (a turn over a frame above it: capped)
+    turn = quat.from_axis_angle(axis[None], angle[None] * s)
     return quat.mul(turn, np.broadcast_to(q1, turn.shape))
 
 

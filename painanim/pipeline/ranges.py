@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import events, motiongraph, roles
+from .. import contacts, events, motiongraph, roles
 from ..motion import Motion
 from ..settings import PainSettings
 from . import walk as _walk
@@ -22,6 +22,8 @@ from . import walk as _walk
 LOOP_MIN_SECONDS = 1.0     # the stationary stretch the hurt loop prefers
 LOOP_SHORT_SECONDS = 0.4   # else the settled tail ends where a stationary stretch this long ends
 LOOP_TAIL_SECONDS = 2.0    # the settled tail's length (longer than the graph's tabu window)
+SETTLE_BACK_SECONDS = 1.0  # an automatic reaction end moves back at most this far to both feet down
+STANDING_HEAD = 0.9        # ... to a frame with the head at least this share of its standing height
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,41 @@ def _event_span(R: Motion, fps: float, evs: list, number: int | None) -> tuple:
     return first, last, evs[i], why, events.settle_from(evs, i, last)
 
 
+def settled_end(R: Motion, first: int, last: int, world=None) -> int:
+    """The frame an automatic reaction range ends on, in ``first .. last`` (no further
+    back than ``SETTLE_BACK_SECONDS``), with the head at least ``STANDING_HEAD`` of its
+    standing height (:func:`events.signals`): the last frame where both feet are flat
+    on the floor (heel and toe planted, :func:`contacts.foot_contacts`), else the last
+    where both are planted (heel or toe), else ``last`` (also when the skeleton has no
+    feet by role).  The walk-off blends the legs out of the reaction's last pose, held:
+    a clip that ends mid-step (the boxer walks away as he gets up) would hand it a foot
+    in mid-swing that stops dead in one frame, or one heel-up that the walk's planted
+    foot drags (docs/design.md §9).  Does not mutate ``R``."""
+    first = max(int(first), int(last) - int(round(SETTLE_BACK_SECONDS * R.fps)))
+    if first >= last:
+        return int(last)
+    world = world if world is not None else R.forward_kinematics()
+    try:
+        feet = contacts.foot_contacts(R, world)
+    except ValueError:
+        return int(last)
+    up = events.signals(R, world).head[first:last + 1] >= STANDING_HEAD
+    for ok in ((feet.heel & feet.toe).all(axis=1), feet.planted.all(axis=1)):
+        at = np.flatnonzero(ok[first:last + 1] & up)
+        if len(at):
+            return int(first + at[-1])
+    return int(last)
+
+
+def _settled_span_end(R: Motion, evs: list, last: int, lo: int, world) -> int:
+    """:func:`settled_end` of an automatic reaction range ending on ``last``, searched
+    from ``lo`` (after the loop and where the body may rest) once the body is rising
+    (from the start of its last get-up there): the loop and what it is made of stay as
+    found, only the recovery after it is cut."""
+    ups = [x.first for x in evs if x.kind == "get_up" and lo <= x.last <= last]
+    return settled_end(R, max([lo] + ups), last, world)
+
+
 def _event_within(evs: list, fps: float, first: int, last: int) -> tuple:
     """``(event, reason)``: the event :func:`events.choose` picks among those that peak
     in ``first .. last`` (a range the user gave: the hit stays its first frame; the
@@ -212,6 +249,8 @@ def _ranges_of(R: Motion, evs: list, event_number, reaction: tuple | None, loop:
         # The blend into the reaction comes first: a shorter tail or stretch (a clip that is
         # still from its first frame, with no hit found, loops after the blend).
         l_first = r_first + blend + 1
+    if reaction is None:   # an automatic end: both feet down, after the loop and the get-up
+        r_last = _settled_span_end(R, evs, r_last, max(l_last + 1, rest_from or 0), world)
     if not (r_first < l_first < l_last <= r_last):
         name = "loop_range" if loop is not None else "reaction_range"
         raise ValueError(f"setting {name!r}: the loop range must lie after the hit and inside the reaction "
