@@ -292,3 +292,17 @@ def test_the_clips_panel_has_the_idle_clip_next_to_the_walk_and_reaction(bl):
     lo, hi = (int(round(x)) for x in other.frame_range)
     assert (p.use_idle_range, p.idle_start, p.idle_end) == (False, lo, hi)
     assert p.use_reaction_range                      # the reaction's fields are left alone
+
+
+def test_a_threshold_too_small_grows_as_the_reaction_loops_does():
+    """The idle's graph is made as the reaction's (hurt_loop.growing, loop_graphs): with
+    a transition threshold far too small it has no cycle, so the threshold doubles until
+    it has one, and the report says so."""
+    walk, reaction, idle = read_clip(BANDAI), _stagger(), read_clip(CMU)
+    d0 = pipeline.make_it_hurt(walk, reaction, PainSettings(idle_range=IDLE_RANGE), idle=idle).extras[
+        "loop_report"].d_threshold
+    res = pipeline.make_it_hurt(walk, reaction, PainSettings(idle_range=IDLE_RANGE, loop_threshold=d0 / 10),
+                                idle=idle)
+    grown = res.extras["loop_report"].d_threshold
+    assert grown > d0 / 10 and res.report.loop_material == "idle clip"
+    assert res.report.loop_note == f"the idle's transition threshold grown to {grown:.3g} (its graph had no cycle)"

@@ -160,3 +160,26 @@ def test_a_stretch_shorter_than_the_tabu_window_still_loops(loop_range):
     assert rep.quality.loop_repeats == 0
     assert all(g.seconds <= quality.FROZEN_SECONDS for g in rep.quality.frozen)
     assert rep.worst_pop_ratio <= pipeline.POP_LIMIT
+
+
+def test_the_threshold_grows_one_way_for_every_loop():
+    """hurt_loop.growing (used by the reaction's loop and the idle's): the attempt, then
+    its threshold (or the automatic cap) doubled ``GROW_STEPS`` times, each noted;
+    hurt_loop.loop_graphs yields only graphs with a cycle and says what ran out."""
+    R = resample.resample(read_clip(BOXING), 30)
+    first, last = 736, 838                       # the boxer's seated stretch at 30 fps
+    a = hurt_loop.Attempt(first, None, None, 2.0, motiongraph.TABU_SECONDS)
+    out = list(hurt_loop.growing(a, R, "grown to {:.3g}", delta=np.inf))
+    assert [x.threshold for x in out] == [2.0 * 2 ** k for k in range(hurt_loop.GROW_STEPS + 1)]
+    assert out[0] == a and all(x.delta == np.inf and x.note == f"grown to {x.threshold:.3g}" for x in out[1:])
+    cap = motiongraph.threshold_cap(R)
+    auto = [x.threshold for x in hurt_loop.growing(a._replace(threshold=None), R, "{}")]
+    assert auto == [None] + [cap * 2 ** k for k in range(1, hurt_loop.GROW_STEPS + 1)]
+    errors = (lambda att, exc: f"at {att.first}: {exc}", lambda error: f"ran out: {error}")
+    d0 = motiongraph.loop_graph(R, first, last).graph.d_threshold
+    tiny = a._replace(threshold=d0 / 10)         # no cycle; doubled four times it loops
+    graph, used = next(hurt_loop.loop_graphs(R, last, hurt_loop.growing(tiny, R, "grown {:.3g}"), errors))
+    assert used.threshold > tiny.threshold and used.note == f"grown {used.threshold:.3g}"
+    assert graph.graph.d_threshold == used.threshold
+    with pytest.raises(ValueError, match="^ran out: the motion graph has no cycle"):
+        list(hurt_loop.loop_graphs(R, last, [tiny], errors))

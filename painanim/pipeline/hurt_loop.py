@@ -46,55 +46,89 @@ def blend_frames(s: PainSettings, fps: float) -> int:
     return max(1, int(s.loop_blend_frames), int(round(s.loop_blend_seconds * fps)))
 
 
+class Attempt(NamedTuple):
+    """One try at a loop's motion graph (:func:`loop_graphs`): material from ``first`` to
+    the range's last frame, the posture and ground-speed limits (None: the defaults),
+    the transition threshold (None: automatic), the tabu window in seconds, and what
+    the report says of it (empty: as set)."""
+
+    first: int
+    delta: float | None
+    speed_threshold: float | None
+    threshold: float | None
+    tabu_seconds: float
+    note: str = ""
+
+    def options(self) -> dict:
+        """The keywords :func:`motiongraph.synthesize_loop` takes of it."""
+        return {"speed_threshold": self.speed_threshold, "delta": self.delta, "tabu_seconds": self.tabu_seconds}
+
+
+def growing(attempt: Attempt, motion: Motion, note: str, **grown):
+    """``attempt``, then ``GROW_STEPS`` more with its threshold (or, when automatic,
+    ``motiongraph.threshold_cap(motion)``, computed only if asked for) doubled each
+    time, noted ``note.format(threshold)`` and with the fields ``grown`` replaced."""
+    yield attempt
+    threshold = attempt.threshold if attempt.threshold is not None else motiongraph.threshold_cap(motion)
+    for _ in range(GROW_STEPS):
+        threshold *= 2.0
+        yield attempt._replace(threshold=threshold, note=note.format(threshold), **grown)
+
+
+def loop_graphs(motion: Motion, last: int, attempts, errors: tuple, world=None):
+    """``(LoopGraph, Attempt)`` of each of ``attempts`` (:class:`Attempt`, material up to
+    frame ``last`` of ``motion``) whose graph has a cycle, in turn.  ``errors`` =
+    ``(during, after)``: raises ``ValueError(during(attempt, error))`` when a graph
+    cannot be made for another reason than having no cycle, and
+    ``ValueError(after(error))`` when the attempts run out.  ``world`` may pass
+    ``motion.forward_kinematics()`` (else computed once for every attempt).  Does not
+    mutate its inputs."""
+    world = world if world is not None else motion.forward_kinematics()
+    error = "the motion graph has no cycle"
+    for a in attempts:
+        try:
+            graph = motiongraph.loop_graph(motion, a.first, last, a.delta, a.threshold,
+                                           speed_threshold=a.speed_threshold, tabu_seconds=a.tabu_seconds,
+                                           world=world)
+        except ValueError as exc:
+            if "no cycle" not in str(exc):
+                raise ValueError(errors[0](a, exc)) from None
+            error = str(exc)
+            continue
+        yield graph, a
+    raise ValueError(errors[1](error))
+
+
 def _attempts(R_al: Motion, first: int, last: int, s: PainSettings, material: str, reference: int):
-    """``(first, delta, speed_threshold, d_threshold, tabu_seconds, note)`` to try in turn
-    while the graph has no cycle: the settings; the threshold doubled ``GROW_STEPS``
-    times; then (the material too short or too varied for its tabu window) every frame
-    from the ``reference`` to ``last`` as material, postures and speeds unbounded, with a
-    tabu window of ``TAIL_TABU_SHARE`` of its length, at the threshold and doubled again.
-    A settled tail is that material from the start."""
+    """The :class:`Attempt` to try in turn while the graph has no cycle: the settings;
+    the threshold doubled ``GROW_STEPS`` times; then (the material too short or too
+    varied for its tabu window) every frame from the ``reference`` to ``last`` as
+    material, postures and speeds unbounded, with a tabu window of ``TAIL_TABU_SHARE``
+    of its length, at the threshold and doubled again.  A settled tail is that material
+    from the start."""
     fps = R_al.fps
     tail = material == "settled tail"
     tabu = motiongraph.TABU_SECONDS
     if tail:
         tabu = min(tabu, TAIL_TABU_SHARE * (last - first + 1) / fps)
-    yield first, s.loop_delta, np.inf if tail else None, s.loop_threshold, tabu, ""
-    cap = s.loop_threshold if s.loop_threshold is not None else motiongraph.threshold_cap(R_al)
-    grow = "transition threshold grown to {:.3g} (the graph had no cycle)"
-    threshold = cap
-    for _ in range(GROW_STEPS):
-        threshold *= 2.0
-        yield first, np.inf if tail else s.loop_delta, np.inf if tail else None, threshold, tabu, grow.format(threshold)
+    unbounded = {"delta": np.inf, "speed_threshold": np.inf}
+    yield from growing(Attempt(first, s.loop_delta, np.inf if tail else None, s.loop_threshold, tabu), R_al,
+                       "transition threshold grown to {:.3g} (the graph had no cycle)", **(unbounded if tail else {}))
     if tail:
         return
     short = min(tabu, TAIL_TABU_SHARE * (last - reference + 1) / fps)
     every = (f"the graph had no cycle: every frame of {reference}..{last} (at {fps:g} fps) used as material, "
              f"tabu window {short:.2g} s")
-    threshold = cap
-    for step in range(GROW_STEPS + 1):
-        yield reference, np.inf, np.inf, threshold, short, every + (f", threshold {threshold:.3g}" if step else "")
-        threshold *= 2.0
+    cap = s.loop_threshold if s.loop_threshold is not None else motiongraph.threshold_cap(R_al)
+    yield from growing(Attempt(reference, np.inf, np.inf, cap, short, every), R_al, every + ", threshold {:.3g}")
 
 
 def _graphs(R_al: Motion, first: int, last: int, s: PainSettings, material: str, reference: int):
-    """``(LoopGraph, first, options for synthesize_loop, note)`` of each attempt
-    (:func:`_attempts`) whose graph has a cycle.  Raises ValueError naming ``loop_range``
-    when the frames cannot be looped at all."""
-    world = R_al.forward_kinematics()     # once for every attempt
-    error = "the motion graph has no cycle"
-    for f0, delta, speed, threshold, tabu, note in _attempts(R_al, first, last, s, material, reference):
-        try:
-            graph = motiongraph.loop_graph(R_al, f0, last, delta, threshold, speed_threshold=speed,
-                                           tabu_seconds=tabu, world=world)
-        except ValueError as exc:
-            if "no cycle" not in str(exc):
-                raise ValueError(f"setting 'loop_range': frames {f0}..{last} (at {R_al.fps:g} fps) cannot be "
-                                 f"looped: {exc}") from None
-            error = str(exc)
-            continue
-        yield graph, f0, {"speed_threshold": speed, "delta": delta, "tabu_seconds": tabu}, note
-    raise ValueError(f"setting 'loop_range': frames {first}..{last} (at {R_al.fps:g} fps) cannot be looped: "
-                     f"{error}")
+    """:func:`loop_graphs` of :func:`_attempts`; the errors name ``loop_range``."""
+    where = f"(at {R_al.fps:g} fps) cannot be looped"
+    errors = (lambda a, exc: f"setting 'loop_range': frames {a.first}..{last} {where}: {exc}",
+              lambda error: f"setting 'loop_range': frames {first}..{last} {where}: {error}")
+    return loop_graphs(R_al, last, _attempts(R_al, first, last, s, material, reference), errors)
 
 
 def jumps(frames) -> np.ndarray:
@@ -128,7 +162,7 @@ class _Measured(NamedTuple):
     pos: np.ndarray
 
 
-def _vary(loop: Motion, frames: np.ndarray, seed: int, blend: int) -> tuple:
+def vary(loop: Motion, frames: np.ndarray, seed: int, blend: int) -> tuple:
     """``(varied loop, (shown, other))`` (:func:`_shown`): :func:`motiongraph.vary`
     of the walk ``loop`` (source ``frames``), its timing steady on whole frames from the
     frame before each transition to the end of its blend (so the jump plays as it was
@@ -181,18 +215,19 @@ def _build(R_al: Motion, n_loop: int, fps: float, s: PainSettings, rg) -> HurtLo
     """:func:`build` of ``n_loop`` frames over ``R_al`` (the aligned reaction) with the
     settings ``s`` and the ranges ``rg``, at ``fps``."""
     graphs = _graphs(R_al, rg.loop_first, rg.loop_last, s, rg.loop_material, rg.loop_reference)
-    for prepared, first, options, note in graphs:
+    for prepared, attempt in graphs:
         exit_frame = int(prepared.graph.frames[-1])
         loop, loop_rep = motiongraph.synthesize_loop(
-            R_al, n_loop, first=first, last=rg.loop_last, seed=s.seed,
+            R_al, n_loop, first=attempt.first, last=rg.loop_last, seed=s.seed,
             d_threshold=prepared.graph.d_threshold, blend_frames=blend_frames(s, fps), end_frame=exit_frame,
-            prepared=prepared, **options)
+            prepared=prepared, **attempt.options())
         frames = np.asarray(loop_rep.frames, dtype=np.int64)
         if frames[0] == rg.loop_reference:
-            loop, (shown, other) = _vary(loop, frames, s.seed, loop_rep.blend_frames)
+            loop, (shown, other) = vary(loop, frames, s.seed, loop_rep.blend_frames)
             frames = np.rint(shown).astype(np.int64)
             sources = _transition_sources(frames, loop_rep.blend_frames)
             sources.reaction[:] = shown
             sources.reaction_in[:] = np.where(np.isnan(other), sources.reaction_in, other)
-            return HurtLoop(StagePart("hurt_loop", loop, sources), frames, loop_rep, exit_frame, prepared, note)
+            return HurtLoop(StagePart("hurt_loop", loop, sources), frames, loop_rep, exit_frame, prepared,
+                            attempt.note)
     raise AssertionError("unreachable: _graphs raises when it runs out")

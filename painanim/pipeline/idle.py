@@ -107,39 +107,26 @@ def attach(ctx: Context, idle: Motion) -> Context:
 
 
 def _graphs(M: Motion, mat: IdleMaterial, s):
-    """``(LoopGraph, options for synthesize_loop, note)``: every frame of the idle as
-    material, tabu window at most ``hurt_loop.TAIL_TABU_SHARE`` of it; the threshold
-    doubled up to ``hurt_loop.GROW_STEPS`` times while the graph has no cycle.  Raises
-    ValueError naming the idle clip when it cannot be looped."""
-    fps = M.fps
-    tabu = min(motiongraph.TABU_SECONDS, hurt_loop.TAIL_TABU_SHARE * (mat.last - mat.first + 1) / fps)
-    world = M.forward_kinematics()
-    threshold = s.loop_threshold
-    cap = threshold if threshold is not None else motiongraph.threshold_cap(M)
-    error, note = "the motion graph has no cycle", ""
-    for step in range(hurt_loop.GROW_STEPS + 1):
-        try:
-            graph = motiongraph.loop_graph(M, mat.first, mat.last, np.inf, threshold, speed_threshold=np.inf,
-                                           tabu_seconds=tabu, world=world)
-        except ValueError as exc:
-            if "no cycle" not in str(exc):
-                raise ValueError(f"idle clip {mat.name!r}: cannot be looped: {exc}") from None
-            error = str(exc)
-        else:
-            return graph, {"speed_threshold": np.inf, "delta": np.inf, "tabu_seconds": tabu}, note
-        threshold = cap * 2.0 ** (step + 1)
-        note = f"the idle's transition threshold grown to {threshold:.3g} (its graph had no cycle)"
-    raise ValueError(f"idle clip {mat.name!r}: its {mat.last - mat.first + 1} frames cannot be looped: {error}")
+    """``(LoopGraph, hurt_loop.Attempt)``: every frame of the idle as material, tabu
+    window at most ``hurt_loop.TAIL_TABU_SHARE`` of it; the threshold grown while the
+    graph has no cycle (:func:`hurt_loop.growing`, :func:`hurt_loop.loop_graphs`).
+    Raises ValueError naming the idle clip when it cannot be looped."""
+    tabu = min(motiongraph.TABU_SECONDS, hurt_loop.TAIL_TABU_SHARE * (mat.last - mat.first + 1) / M.fps)
+    attempts = hurt_loop.growing(hurt_loop.Attempt(mat.first, np.inf, np.inf, s.loop_threshold, tabu), M,
+                                 "the idle's transition threshold grown to {:.3g} (its graph had no cycle)")
+    errors = (lambda a, exc: f"idle clip {mat.name!r}: cannot be looped: {exc}",
+              lambda error: f"idle clip {mat.name!r}: its {mat.last - mat.first + 1} frames cannot be looped: "
+                            f"{error}")
+    return next(hurt_loop.loop_graphs(M, mat.last, attempts, errors))
 
 
-def _edges(ctx: Context, n_loop: int) -> tuple:
+def _edges(s, rg, fps: float, mat: IdleMaterial, n_loop: int) -> tuple:
     """``(frames into the idle, frames out of it)``: ``EDGE_SECONDS`` each, at least a
     loop jump's blend, fewer when the loop or the reaction's loop range is shorter."""
-    rg = ctx.ranges
-    k = max(hurt_loop.blend_frames(ctx.settings, ctx.fps), int(round(EDGE_SECONDS * ctx.fps)))
+    k = max(hurt_loop.blend_frames(s, fps), int(round(EDGE_SECONDS * fps)))
     room = rg.loop_last - rg.loop_reference + 1
     k_out = max(1, min(k, n_loop // 2, room))
-    k_in = max(1, min(k, n_loop - k_out, ctx.idle.reaction_frames - rg.loop_reference))
+    k_in = max(1, min(k, n_loop - k_out, mat.reaction_frames - rg.loop_reference))
     return k_in, k_out
 
 
@@ -152,19 +139,25 @@ def _shift(M: Motion, frame: int, onto: Motion, at: int) -> Motion:
 def build(ctx: Context, impact: Impact, first_frame: int) -> hurt_loop.HurtLoop:
     """The loop over the idle material (see the module doc), starting on result frame
     ``first_frame``, as long as the schedule says; its last frame shows reaction frame
-    ``ranges.loop_last`` (moved on the ground to where the loop ended).  Raises
+    ``ranges.loop_last`` (moved on the ground to where the loop ended).  A copy of the
+    one a bake before made when the clip, the material, the length, the rate, the
+    ranges and the settings it reads are the same (``hurt_loop.CACHE``).  Raises
     ValueError naming the idle clip when it cannot be looped."""
-    s, rg, mat = ctx.settings, ctx.ranges, ctx.idle
     n_loop = ctx.schedule.loop_length(first_frame)
-    M = impact.reaction
-    k_in, k_out = _edges(ctx, n_loop)
+    return hurt_loop.CACHE.call(_build, impact.reaction, (n_loop, ctx.fps, ctx.idle), (ctx.settings, ctx.ranges))
+
+
+def _build(M: Motion, n_loop: int, fps: float, mat: IdleMaterial, s, rg) -> hurt_loop.HurtLoop:
+    """:func:`build` of ``n_loop`` frames over ``M`` (the aligned reaction with the idle
+    appended) with the material ``mat``, the settings ``s`` and the ranges ``rg``."""
+    k_in, k_out = _edges(s, rg, fps, mat, n_loop)
     exit_at = rg.loop_last - k_out + 1
-    prepared, options, note = _graphs(M, mat, s)
+    prepared, attempt = _graphs(M, mat, s)
     loop, rep = motiongraph.synthesize_loop(
         M, n_loop, first=mat.first, last=mat.last, seed=s.seed, d_threshold=prepared.graph.d_threshold,
-        blend_frames=hurt_loop.blend_frames(s, ctx.fps), end_frame=exit_at, prepared=prepared, **options)
+        blend_frames=hurt_loop.blend_frames(s, fps), end_frame=exit_at, prepared=prepared, **attempt.options())
     frames = np.asarray(rep.frames, dtype=np.int64)
-    loop, (shown, other) = hurt_loop._vary(loop, frames, s.seed, rep.blend_frames)
+    loop, (shown, other) = hurt_loop.vary(loop, frames, s.seed, rep.blend_frames)
     going_on = M.frames(rg.loop_reference, rg.loop_reference + k_in)
     body = _blend.blend(going_on, 0, loop, 0, k_in, curve=s.blend_curve, align="none")
     cut = n_loop - k_out
@@ -178,4 +171,4 @@ def build(ctx: Context, impact: Impact, first_frame: int) -> hurt_loop.HurtLoop:
     sources.reaction[cut:] = exit_at + np.arange(k_out)
     frames = np.rint(sources.reaction).astype(np.int64)
     return hurt_loop.HurtLoop(StagePart("hurt_loop", out.replace(name="hurt loop"), sources), frames, rep,
-                              int(rg.loop_last), prepared, note)
+                              int(rg.loop_last), prepared, attempt.note)

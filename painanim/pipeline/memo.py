@@ -93,7 +93,7 @@ class Memo:
         """``fn(motion, *plain, *tracked)`` (each of ``tracked`` seen through
         :class:`_Reads`), or a copy of its result for equal inputs (module doc).
         Mutates none of its inputs."""
-        key = (motion_digest(motion), repr(plain))
+        key = (fn.__module__, fn.__qualname__, motion_digest(motion), repr(plain))
         for reads, result in self._entries.get(key, ()):
             if all(repr(getattr(obj, name)) == value for obj, seen in zip(tracked, reads)
                    for name, value in seen.items()):
