@@ -46,17 +46,22 @@ def long_bvh(path: Path, frames: int) -> Path:
     return out
 
 
-def best_of(fn, n=3, setup=None):
-    """Best time of ``n`` calls of ``fn``; ``setup`` runs untimed before each."""
+def best_of(fn, n=3, setup=None, cpu=None):
+    """Best time of ``n`` calls of ``fn``; ``setup`` runs untimed before each.  ``cpu``,
+    a list, gets the process time of the best call appended (other work on the machine
+    adds wall time, much less CPU time)."""
     best = None
     result = None
     for _ in range(n):
         if setup is not None:
             setup()
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         result = fn()
-        dt = time.perf_counter() - t
-        best = dt if best is None else min(best, dt)
+        dt, dc = time.perf_counter() - t, time.process_time() - c
+        if best is None or dt < best:
+            best, best_cpu = dt, dc
+    if cpu is not None:
+        cpu.append(best_cpu)
     return best, result
 
 
@@ -89,8 +94,9 @@ def bench_import(tmp: Path) -> bool:
         bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
         return bpy.context.view_layer.objects.active
 
-    t_ours, _ = best_of(ours, setup=empty)
-    t_theirs, _ = best_of(theirs, 2, setup=empty)
+    cpu = []
+    t_ours, _ = best_of(ours, setup=empty, cpu=cpu)
+    t_theirs, _ = best_of(theirs, 2, setup=empty, cpu=cpu)
     # Same poses: both into one scene, compared on every 500th frame.
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.ops.import_anim.bvh(filepath=str(path), global_scale=1.0)
@@ -103,6 +109,8 @@ def bench_import(tmp: Path) -> bool:
     order = [mine.pose.bones.find(pb.name) for pb in ref.pose.bones]
     err = float(np.abs(a - b[:, order]).max())
     print(f"  same poses: max bone-head difference {err:.2e} (file units)")
+    print(f"  CPU time of those runs: ours {cpu[0]:.3f} s, blender {cpu[1]:.3f} s, ratio {cpu[1] / cpu[0]:.1f}x "
+          "(a loaded machine adds wall time to both, CPU time much less)")
     print("  where our import's time goes (three more imports, best of each phase): " + _import_phases(path))
     return row("import 10,000 frames x 31 joints", t_ours, t_theirs, 10) and err < 1e-3
 

@@ -67,6 +67,8 @@ def bench_bake() -> bool:
     print("  by stage: " + _stage_costs(rep))
     ob = _fresh_samples()
     _bake_with_length(ob, 600)
+    cache = blender_env.sub("painanim.pipeline.hurt_loop").CACHE
+    hits = cache.hits
     times, cpus = [], []
     for _ in range(5):
         t, c = time.perf_counter(), time.process_time()
@@ -79,7 +81,8 @@ def bench_bake() -> bool:
     print(f"re-bake of {n} frames (interactive): best {best * 1000:.0f} ms of 5, median "
           f"{np.median(times) * 1000:.0f} ms, CPU of the best {cpus[int(np.argmin(times))] * 1000:.0f} ms "
           f"(target < 150 ms: {'ok' if ok else 'BELOW TARGET'})")
-    print("  by stage (last re-bake): " + _stage_costs(ob.painanim.last_bake().seconds))
+    print("  by stage (last re-bake): " + _stage_costs(ob.painanim.last_bake().seconds)
+          + f"; the hurt loop came from its cache in {cache.hits - hits} of 5")
     _rebake_new_loop(ob)
     return ok
 

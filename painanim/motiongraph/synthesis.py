@@ -126,26 +126,34 @@ def _jump_offsets(motion: Motion, src_root: np.ndarray, frames: np.ndarray, jump
     Rotation, translation and ground-position offsets from the new run's first source
     frame to the pose the output would have shown next.  In order, because a jump can
     fall inside the previous one's blend (``b`` frames; ``settle`` for the ground): the
-    start pose is then what the output would have shown next, offset included.
+    start pose is then what the output would have shown next, offset included.  The
+    rotation offsets of the jumps past the previous one's blend (its offset faded to
+    exactly the identity: most of them) are made all at once.
     """
     rot_src, tr_src = motion.rotations, motion.translations
     F, J = motion.num_frames, rot_src.shape[1]
+    K = len(jumps)
     ident = quat.identity((J,))
-    DQ = np.empty((len(jumps), J, 4))
-    DT = np.empty((len(jumps), J, 3))
-    DG = np.empty((len(jumps), 2))
-    for n_j, k in enumerate(jumps):
-        c = min(int(frames[k - 1]) + 1, F - 1)
+    came = np.minimum(frames[jumps - 1] + 1, F - 1)     # the frame the old run would have shown next
+    went = frames[jumps]
+    w = [0.0] * min(K, 1) + [float(_fade(int(jumps[n] - jumps[n - 1]), b)) for n in range(1, K)]
+    DQ = np.empty((K, J, 4))
+    DT = np.empty((K, J, 3))
+    DG = np.empty((K, 2))
+    alone = np.flatnonzero(np.asarray(w) == 0.0)
+    if len(alone):
+        DQ[alone] = quat.normalize(quat.mul(quat.mul(np.broadcast_to(ident, (len(alone), J, 4)),
+                                                     rot_src[came[alone]]), quat.conjugate(rot_src[went[alone]])))
+    for n_j in range(K):
+        c, s = came[n_j], went[n_j]
         if n_j:
-            m = k - jumps[n_j - 1]
-            w = _fade(m, b)
-            off_q = quat.slerp(ident, DQ[n_j - 1], np.full(J, w))
-            off_t = w * DT[n_j - 1]
-            off_g = _fade(m, settle) * DG[n_j - 1]
+            if w[n_j] != 0.0:       # within the previous jump's blend: its offset goes on
+                off_q = quat.slerp(ident, DQ[n_j - 1], np.full(J, w[n_j]))
+                DQ[n_j] = quat.normalize(quat.mul(quat.mul(off_q, rot_src[c]), quat.conjugate(rot_src[s])))
+            off_t = w[n_j] * DT[n_j - 1]
+            off_g = _fade(int(jumps[n_j] - jumps[n_j - 1]), settle) * DG[n_j - 1]
         else:
-            off_q, off_t, off_g = ident, 0.0, 0.0
-        s = frames[k]
-        DQ[n_j] = quat.normalize(quat.mul(quat.mul(off_q, rot_src[c]), quat.conjugate(rot_src[s])))
+            off_t, off_g = 0.0, 0.0
         DT[n_j] = tr_src[c] + off_t - tr_src[s]
         DG[n_j] = src_root[c] + off_g - src_root[s]
     return DQ, DT, DG

@@ -296,9 +296,11 @@ class _Walk:
         """The next edge, or None when every way out is tabu."""
         targets, rng = self.targets, self.rng
         natural, trans, tr_tg = self.out_edges(cur, rem)
-        free = self.free(trans, t, tr_tg) if len(trans) else trans
         nat_ok = len(natural) > 0 and self.escapes(int(targets[natural[0]]), t, rem - 1)
-        if len(natural) and (not len(free) or (nat_ok and (since_jump < self.min_run or rng.random() >= self.p_jump))):
+        if nat_ok and since_jump < self.min_run:
+            return int(natural[0])       # within a run's least length: on, whatever is free
+        free = self.free(trans, t, tr_tg) if len(trans) else trans
+        if len(natural) and (not len(free) or (nat_ok and rng.random() >= self.p_jump)):
             return int(natural[0])
         if len(free) == 0:
             return None
