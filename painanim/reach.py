@@ -37,6 +37,13 @@ Hand orientation (:class:`KeepHand`): by default the hand keeps its LOCAL rotati
 with the forearm; ``"world"`` keeps the source world orientation of the hand instead.
 Either way the contact point lands on the goal.
 
+The head (:class:`HeadRoom`, beyond the paper): near the head the hand is laid on it
+(:func:`_lay_hand`: palm towards the head's centre, the hand's plane tangent to the
+sphere at the palm, the turn about the forearm's axis carried by the forearm), and
+while it holds, the arm turns about its shoulder-wrist axis off the head
+(:func:`_clear_head`), so neither the hand and fingers nor the upper arm and forearm
+enter the skull.
+
 No function here mutates its inputs.
 """
 
@@ -392,8 +399,14 @@ def _carried_pole(a, b, end, want, hinge, via, ramp) -> np.ndarray:
 
 # -- the head (docs/design.md §4) -----------------------------------------------------------------
 
-HEAD_SWIVELS = 24          # swivels about the shoulder-palm axis all round, a quarter either way tried
+HEAD_SWIVELS = 24          # swivels about the shoulder-wrist axis all round, a quarter either way tried
 HEAD_SWIVEL_SECONDS = 0.3  # the swivel eases in and out over about four times this
+LAY_SMOOTH_SECONDS = 0.05  # the laid hand's rotation is averaged over about four times this
+LAY_FOLD_SECONDS = 0.1     # ... eased in time over about four times this
+LAY_FOLD = (0.1, 0.25)     # a laid wrist nearer the shoulder than these shares of full reach: less laid
+LAY_RELAX = 0.7            # relaxation of that fixed point (plain, its error turns back by about half a round)
+LAY_TOLERANCE = 1e-3       # the laid wrist's fixed point stops at this share of the arm's length
+LAY_REACH = 1.0            # a hand is laid on the head when its target is less than this many radii off it
 
 
 @dataclass(frozen=True)
@@ -403,19 +416,23 @@ class HeadRoom:
     ``tip`` (wrist to fingertip in the hand's frame, :func:`painanim.anatomy.hand_frame`),
     and the ``trunk`` it must not be turned into: capsules ``(a (F, V, 3), b (F, V, 3),
     r (V,))`` (:meth:`painanim.body.Body.segments`), or None; ``turn`` ``(F,)``: the
-    turns a previous solve chose (:attr:`HandReach.turn`), used instead of choosing."""
+    turns a previous solve chose (:attr:`HandReach.turn`), used instead of choosing;
+    ``palm``: a point on the palm side of the hand in its frame (the palm point
+    measured on the source motion), whose direction from the hand's axis is the palm's
+    normal the hand is laid by (default: the contact's)."""
 
     centre: np.ndarray
     radius: float
     tip: np.ndarray
     trunk: tuple = None
     turn: np.ndarray = None
+    palm: np.ndarray = None
 
     def rows(self, idx) -> HeadRoom:
         """The same on the frames ``idx`` (a slice or indices)."""
         trunk = None if self.trunk is None else (self.trunk[0][idx], self.trunk[1][idx], self.trunk[2])
         return HeadRoom(self.centre[idx], self.radius, self.tip, trunk,
-                        None if self.turn is None else self.turn[idx])
+                        None if self.turn is None else self.turn[idx], self.palm)
 
 
 def _chain_kinematics(motion: Motion, rotations, joint: int) -> tuple:
@@ -426,15 +443,6 @@ def _chain_kinematics(motion: Motion, rotations, joint: int) -> tuple:
     cpos, crot = forward_kinematics(np.array([-1] + list(range(len(chain) - 1))),
                                     motion.translations[:, chain], rotations[:, chain])
     return chain, cpos, crot
-
-
-def _arm_points(motion: Motion, rotations, arm: tuple, contact, tip) -> tuple:
-    """``(shoulder, elbow, wrist, fingertip, palm)`` world positions ``(F, 3)`` with
-    ``rotations``: FK along the chain from the root to the hand alone."""
-    chain, cpos, crot = _chain_kinematics(motion, rotations, arm[2])
-    a, b, c = (cpos[:, chain.index(j)] for j in arm)
-    hand = crot[:, -1]
-    return a, b, c, c + quat.rotate(hand, np.asarray(tip, dtype=float)), c + quat.rotate(hand, contact)
 
 
 def _trunk_gap(points, trunk) -> np.ndarray:
@@ -455,8 +463,8 @@ def _trunk_gap(points, trunk) -> np.ndarray:
 def _head_clearance(points, head: HeadRoom) -> np.ndarray:
     """``(F, K)``: the least distance of the upper arm and forearm (``points``: shoulder
     ``(F, 3)``, elbows and wrists ``(F, K, 3)``) from the head sphere's surface, or from
-    the trunk's capsules if less (negative: inside).  The hand is left out: it lies on
-    the head, and turning the arm about the palm does not lift it."""
+    the trunk's capsules if less (negative: inside).  The hand is left out: it is laid
+    on the head (:func:`_lay_hand`), and turning the arm about the wrist does not move it."""
     a, b, c = points
     q = head.centre[:, None]
     bones = ((np.broadcast_to(a[:, None], b.shape), b), (b, c))
@@ -496,7 +504,7 @@ def _eased(need: np.ndarray, window: int) -> np.ndarray:
 
 
 def _head_swivel(points, head: HeadRoom, active, window: int) -> np.ndarray:
-    """Radians ``(F,)`` to turn the arm about its shoulder-palm axis so that it clears
+    """Radians ``(F,)`` to turn the arm about its shoulder-wrist axis so that it clears
     the head: on each frame inside it the least turn (of ``HEAD_SWIVELS`` all round, a
     quarter either way) that clears it and the trunk (else the one that clears most),
     one direction for each stretch of frames inside (the one needing less), eased in
@@ -542,11 +550,14 @@ def _hold_ease(hold: np.ndarray, frames: int) -> np.ndarray:
 
 
 def _clear_head(motion: Motion, rotations, arm: tuple, contact, w, world, head: HeadRoom) -> tuple:
-    """``(rotations, turn (F,))``: the arm turned about its shoulder-palm axis clear of
+    """``(rotations, turn (F,))``: the arm turned about its shoulder-wrist axis clear of
     ``head`` (:func:`_head_swivel`, or by ``head.turn``) while the hand holds (weight
-    1), eased in and out there (:func:`_hold_ease`): the palm stays where it was,
-    exactly."""
-    points = _arm_points(motion, rotations, arm, contact, head.tip)
+    1), eased in and out there (:func:`_hold_ease`); the hand keeps its world
+    orientation, so wrist and palm stay where they were, exactly."""
+    u, _, h = arm
+    chain, cpos, crot = _chain_kinematics(motion, rotations, h)
+    a, b, c = (cpos[:, chain.index(j)] for j in arm)
+    points = (a, b, c, c + quat.rotate(crot[:, -1], np.asarray(head.tip, dtype=float)), c)   # turns about the wrist
     if head.turn is not None and len(head.turn) == motion.num_frames:
         angle = np.asarray(head.turn, dtype=float)
     else:
@@ -556,14 +567,199 @@ def _clear_head(motion: Motion, rotations, arm: tuple, contact, w, world, head: 
     rows = np.nonzero(angle != 0.0)[0]
     if len(rows) == 0:
         return rotations, angle
-    u = arm[0]
     pu = motion.skeleton.parents[u]
-    g_pu = world[1][rows, pu] if pu >= 0 else quat.identity((len(rows),))
+    g_pu = crot[rows, chain.index(pu)] if pu >= 0 else quat.identity((len(rows),))
     turn = quat.from_axis_angle(unit(points[4][rows] - points[0][rows]), angle[rows])
     out = rotations.copy()
     g_u = quat.mul(g_pu, rotations[rows, u])
     out[rows, u] = quat.normalize(quat.mul(quat.conjugate(g_pu), quat.mul(turn, g_u)))
+    g_ph = crot[rows, chain.index(motion.skeleton.parents[h])]
+    out[rows, h] = quat.normalize(quat.mul(quat.conjugate(g_ph), quat.mul(quat.conjugate(turn), crot[rows, -1])))
     return out, angle
+
+
+def _smooth_rotations(q, rows, half: int) -> np.ndarray:
+    """Rotations ``q`` ``(R, 4)`` on frames ``rows`` averaged over ``half`` frames either
+    side (sign-aligned quaternion means over the same stretch of consecutive frames,
+    twice): the laid hand does not pass on a kink of the head's path as a flick of the
+    wrist."""
+    q = np.asarray(q, dtype=float).copy()
+    q[1:] *= np.cumprod(np.where(np.sum(q[1:] * q[:-1], -1) < 0.0, -1.0, 1.0))[:, None]
+    starts = np.concatenate(([0], np.nonzero(np.diff(rows) > 1)[0] + 1, [len(rows)]))
+    for lo, hi in zip(starts[:-1], starts[1:]):
+        seg = q[lo:hi]
+        for _ in range(2):
+            pad = np.concatenate((np.repeat(seg[:1], half, 0), seg, np.repeat(seg[-1:], half, 0)))
+            seg = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1, axis=0).mean(axis=-1)
+        q[lo:hi] = seg
+    return quat.normalize(q)
+
+
+def _lay_weight(target, head: HeadRoom, w) -> np.ndarray:
+    """``(F,)``: how far the hand is laid on the head (:func:`_lay_hand`): a smooth
+    step of the reach weight ``w`` times a smooth nearness of the ``target`` to the head
+    sphere's surface, 1 on or inside it and 0 from ``LAY_REACH`` radii outside it."""
+    gap = (norm(target - head.centre) - head.radius) / (LAY_REACH * head.radius)
+    x = np.clip(1.0 - gap, 0.0, 1.0)
+    y = np.clip(np.asarray(w, dtype=float), 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x) * y * y * (3.0 - 2.0 * y)
+
+
+def _frame(x, y) -> np.ndarray:
+    """``(F, 3, 3)`` right-handed frames whose columns are unit ``x``, ``y`` made normal
+    to it, and their cross product."""
+    x = unit(x)
+    y = unit(y - np.sum(y * x, -1)[:, None] * x)
+    return np.stack((x, y, np.cross(x, y)), axis=-1)
+
+
+def _laid_frames(head: HeadRoom, rows, palm, shoulder) -> np.ndarray:
+    """``(R, 3, 3)`` the laid hand's frames (columns: along the fingers, towards the palm,
+    across) on ``rows``: the palm towards the head's centre, the fingers on the tangent
+    plane pointing on along the great circle from the head's point nearest the
+    ``shoulder``, so the wrist lies on the shoulder's side of the palm and the arm
+    reaches the hand without wrapping round the head."""
+    centre = head.centre[rows]
+    into = unit(centre - palm)
+    # along the great circle from the point of the head nearest the shoulder to the palm
+    near = centre + norm(palm - centre)[:, None] * unit(shoulder - centre)
+    return _frame(palm - near - np.sum((palm - near) * into, -1)[:, None] * into, into)
+
+
+def _forearm_twist(skeleton, f: int, h: int, local) -> tuple:
+    """``(twist, rest)``: the hand's local rotations ``local`` split into the turn about
+    the forearm's axis (carried by the forearm, where a real arm turns) and the wrist's
+    bend left (``local = twist * rest``); no twist when the hand's parent is not the
+    forearm or the split is undefined (a half turn across the axis)."""
+    one = quat.identity((len(local),))
+    if skeleton.parents[h] != f or np.linalg.norm(skeleton.offsets[h]) == 0.0:
+        return one, local
+    k = unit(skeleton.offsets[h])
+    twist = local.copy()
+    twist[:, 1:] = np.sum(local[:, 1:] * k, -1)[:, None] * k
+    twist = quat.normalize(np.where((np.linalg.norm(twist, axis=-1) > 1e-9)[:, None], twist, one))
+    return twist, quat.normalize(quat.mul(quat.conjugate(twist), local))
+
+
+def _lay_hand(motion: Motion, rotations, arm: tuple, contact, target, w, head: HeadRoom, softness: float, hinge):
+    """``rotations`` with the hand laid on the head (docs/design.md §4) by
+    :func:`_lay_weight` ``s``.  Where ``s`` is 1 the hand turns about its palm onto
+    :func:`_laid_frames`: its palm side (``head.palm``, else from the hand's axis to the
+    ``contact``) towards the head's centre, so the hand's plane is tangent to the sphere
+    at the palm and hand and fingers run along the surface instead of into it.  Where
+    it is less, the hand's rotation relative to the forearm goes that share of the way
+    from its own to the nearest fully laid frame's.  The wrist goes where the hand puts
+    it: upper arm and forearm re-solved (:func:`_arm_to_wrist`), so the palm stays where
+    it was; the turn about the forearm's axis goes into the forearm
+    (:func:`_forearm_twist`).  Frames not laid are returned as they were."""
+    along = unit(np.asarray(head.tip, dtype=float))
+    side = np.asarray(contact if head.palm is None else head.palm, dtype=float)
+    side = side - (side @ along) * along
+    if np.linalg.norm(side) < 1e-9 * np.linalg.norm(head.tip):
+        return rotations
+    u, f, h = arm
+    sk = motion.skeleton
+    chain, cpos, crot = _chain_kinematics(motion, rotations, h)
+    a, b, c = (cpos[:, chain.index(j)] for j in arm)
+    palm = c + quat.rotate(crot[:, -1], contact)
+    s = _lay_weight(target, head, w)
+    rows = np.nonzero(s > 0.0)[0]
+    if len(rows) == 0:
+        return rotations
+    want = _laid_frames(head, rows, palm[rows], a[rows])
+    g_h = crot[rows, -1]
+    now = _frame(quat.rotate(g_h, np.broadcast_to(along, want.shape[:1] + (3,))),
+                 quat.rotate(g_h, np.broadcast_to(side, want.shape[:1] + (3,))))
+    laid = _smooth_rotations(quat.mul(quat.from_matrix(want @ np.swapaxes(now, -1, -2)), g_h), rows,
+                             max(1, int(round(LAY_SMOOTH_SECONDS * motion.fps))))   # the hand's world rotation
+    out = rotations.copy()
+    full = s[rows] >= 1.0
+    sel = rows[full] if full.any() else rows
+    fit = _arm_to_wrist(motion, out, arm, chain, crot, (a, b, c), sel, palm[sel], contact, hinge, softness,
+                        world_hand=laid[full] if full.any() else quat.slerp(g_h, laid, s[rows]))
+    if not full.any():
+        return fit
+    twist, bend = _forearm_twist(sk, f, h, fit[sel, h])
+    fit[sel, f] = quat.normalize(quat.mul(fit[sel, f], twist))
+    fit[sel, h] = bend
+    # every laid frame takes the nearest fully laid frame's hand, its share of the way,
+    # less where the wrist would pass by the shoulder (eased in time)
+    after = np.clip(np.searchsorted(sel, rows), 0, len(sel) - 1)
+    before = np.maximum(after - 1, 0)
+    k = np.where(np.abs(sel[before] - rows) <= np.abs(sel[after] - rows), before, after)
+    cut = np.zeros(motion.num_frames)
+    cut[rows] = 1.0 - _unfolded(motion, crot, chain, arm, (a[rows], b[rows], c[rows]), rows, palm[rows], contact,
+                                twist[k], bend[k])
+    share = s[rows] * (1.0 - np.clip(_eased(cut, max(1, int(round(LAY_FOLD_SECONDS * motion.fps)))), 0.0, 1.0))[rows]
+    redo = share < 1.0
+    if redo.any():
+        part, k, share = rows[redo], k[redo], share[redo]
+        fit = _arm_to_wrist(motion, fit, arm, chain, crot, (a, b, c), part, palm[part], contact, hinge, softness,
+                            local_hand=(quat.slerp(quat.identity((len(part),)), twist[k], share),
+                                        quat.slerp(rotations[part, h], bend[k], share)))
+    return fit
+
+
+def _unfolded(motion: Motion, crot, chain, arm: tuple, points, rows, palm, contact, twist, bend) -> np.ndarray:
+    """``(R,)`` how much of the laid hand a frame of the reach or release can take: 1
+    unless the laid hand (forearm ``twist``, wrist ``bend``) would put the wrist within
+    ``LAY_FOLD[1]`` of the arm's full reach from the shoulder, falling smoothly to 0 at
+    ``LAY_FOLD[0]``: a wrist passing by the shoulder swings the elbow round."""
+    u, f, h = arm
+    a, b, c = points
+    g_f = crot[rows, chain.index(f)]
+    hand = quat.mul(g_f, quat.mul(twist, bend)) if motion.skeleton.parents[h] == f else \
+        quat.mul(crot[rows, chain.index(motion.skeleton.parents[h])], bend)
+    wrist = palm - quat.rotate(hand, contact)
+    x = np.clip((norm(wrist - a) / (norm(b - a) + norm(c - b)) - LAY_FOLD[0]) / (LAY_FOLD[1] - LAY_FOLD[0]), 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _arm_to_wrist(motion: Motion, rotations, arm: tuple, chain, crot, points, rows, palm, contact, hinge,
+                  softness: float, world_hand=None, local_hand=None, rounds: int = 8):
+    """``rotations`` with, on ``rows``, the upper arm and forearm turned
+    (:func:`painanim.ik.two_bone_ik` from the chain ``points`` (shoulder, elbow, wrist),
+    the elbow bending about its ``hinge`` in the upper arm's frame, towards where it
+    was) so that the hand, of world rotation ``world_hand`` or of ``local_hand``
+    ``(forearm twist, hand rotation)`` relative to the forearm, has its ``contact`` on
+    ``palm``.  With ``local_hand`` the wrist depends on the forearm's turn: a fixed
+    point, relaxed by ``LAY_RELAX``, to ``LAY_TOLERANCE`` of the arm's length or at
+    most ``rounds`` rounds (three or four on the shared clips).  ``crot``: the chain's
+    world rotations (``chain`` joints)."""
+    u, f, h = arm
+    sk = motion.skeleton
+    a, b, c = (x[rows] for x in points)
+    g = {j: crot[rows, chain.index(j)] for j in {u, f, sk.parents[f], sk.parents[h]}}
+    q_root = q_mid = quat.identity((len(rows),))
+    wrist = None
+    tol = LAY_TOLERANCE * float(np.max(norm(b - a) + norm(c - b)))
+    for _ in range(1 if world_hand is not None else rounds):
+        hand = world_hand
+        if hand is None:
+            hand = quat.mul(quat.mul(q_root, quat.mul(q_mid, g[sk.parents[h]])), quat.mul(*local_hand)) \
+                if sk.parents[h] == f else quat.mul(quat.mul(q_root, quat.mul(q_mid, g[sk.parents[h]])), local_hand[1])
+        want = palm - quat.rotate(hand, contact)
+        if wrist is not None:
+            if norm(want - wrist).max() <= tol:
+                break
+            want = wrist + LAY_RELAX * (want - wrist)
+        wrist = want
+        sol = two_bone_ik(a, b, c, wrist, hinge=quat.rotate(g[u], hinge), softness=softness, source_start=1.0)
+        q_root, q_mid = sol.q_root, sol.q_mid
+    pu = sk.parents[u]
+    g_pu = crot[rows, chain.index(pu)] if pu >= 0 else quat.identity((len(rows),))
+    out = rotations.copy()
+    out[rows, u] = quat.normalize(quat.mul(quat.conjugate(g_pu), quat.mul(q_root, g[u])))
+    out[rows, f] = quat.normalize(quat.mul(quat.conjugate(g[sk.parents[f]]), quat.mul(q_mid, g[f])))
+    parent = quat.mul(q_root, quat.mul(q_mid, g[sk.parents[h]]))
+    if world_hand is not None:
+        out[rows, h] = quat.normalize(quat.mul(quat.conjugate(parent), world_hand))
+    else:
+        twist, local = local_hand
+        if sk.parents[h] == f:
+            out[rows, f] = quat.normalize(quat.mul(out[rows, f], twist))
+        out[rows, h] = local
+    return out
 
 
 # -- the hand constraint ------------------------------------------------------------------------------
@@ -656,9 +852,10 @@ def _choose_side(motion: Motion, arms: dict, contact, explicit: bool, target, w,
     return side, contacts[side]
 
 
-def _solve_arm(motion: Motion, arm: tuple, src, goal, via, w, bump, world, policy: ReachPolicy) -> tuple:
+def _solve_arm(motion: Motion, arm: tuple, src, goal, via, w, bump, world, policy: ReachPolicy, hinge) -> tuple:
     """``(rotations (F, J, 4), reachable (F,))``: the arm solved on the frames with a
-    weight or a bump, every other rotation as it was."""
+    weight or a bump, the elbow bending about ``hinge`` (:func:`elbow_hinge`), every
+    other rotation as it was."""
     u, f, h = arm
     skel = motion.skeleton
     pos, rot = world
@@ -669,7 +866,7 @@ def _solve_arm(motion: Motion, arm: tuple, src, goal, via, w, bump, world, polic
         return rotations, reachable
     idx = np.nonzero(active)[0]
     a, b = pos[idx, u], pos[idx, f]
-    hinge = elbow_hinge(motion, arm, world)[idx]
+    hinge = hinge[idx]
     if policy.keep_hand is KeepHand.LOCAL:
         end, want = src[idx], goal[idx]
     else:
@@ -714,7 +911,8 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=Non
     ``joints``: ``(upper_arm, forearm, hand)`` to bypass the bone roles (then ``hand``
     must not be "auto").  ``policy``: a :class:`ReachPolicy` (default: carried swivel,
     polar path, the hand's local rotation kept).  ``head``: a :class:`HeadRoom` the
-    arm is turned about its shoulder-palm axis to keep out of (:func:`_clear_head`).
+    hand is laid on (:func:`_lay_hand`) and the arm turned about its shoulder-wrist axis
+    to keep out of (:func:`_clear_head`).
 
     The swivel says where the elbow goes around the shoulder-goal axis.
     ``Swivel.POLE``: in the plane through shoulder, goal and the source elbow, on its
@@ -743,9 +941,12 @@ def reach_hand(motion: Motion, target, weights, hand: str = "right", *, bump=Non
     arm = arms[side]
     src = contact_positions(motion, arm[2], cl, world)
     goal, via = _goal(motion, side, src, target, w, bump, arc, world[0][:, arm[0]], world, rolemap, policy)
-    rotations, reachable = _solve_arm(motion, arm, src, goal, via, w, bump, world, policy)
+    hinge = elbow_hinge(motion, arm, world)
+    rotations, reachable = _solve_arm(motion, arm, src, goal, via, w, bump, world, policy, hinge)
     turn = None
     if head is not None:
+        rotations = _lay_hand(motion, rotations, arm, cl, target, w, head, policy.softness,
+                              quat.rotate(quat.conjugate(world[1][0, arm[0]]), hinge[0]))
         rotations, turn = _clear_head(motion, rotations, arm, cl, w, world, head)
     out = motion.replace(skeleton=skel.copy(), translations=motion.translations.copy(), rotations=rotations,
                          warnings=list(motion.warnings))

@@ -26,17 +26,19 @@ def result():
     return pipeline.make_it_hurt(read_clip(CMU), read_clip(BOXING), PainSettings())
 
 
-def test_head_frames_agree_and_exact_segments_go_deeper(result):
+def test_head_frames_agree_and_exact_segments_go_deeper():
     """The reaching arm inside the head sphere: the independent exact segment distance finds
     every frame the project's 5 samples a bone find (and at most 3 more), at least as deep,
     and within 1.5 cm of it (CMU x boxing: 238 / 236 frames, 6.6 / 5.7 cm, checked on the
-    contact sheet)."""
+    contact sheet).  (The default hand now stays out of the head: the right hand, made to
+    hold the rear across the body, still enters it as the release starts, 7 frames at 4.6 cm.)"""
+    result = pipeline.make_it_hurt(read_clip(CMU), read_clip(BOXING), PainSettings(hand="right"))
     m = result.motion
     u = m.figure_height() / 1.7
     lo, hi = result.stage("hand_reach")[1], result.stage("hand_release")[2]
     mine = I.head_depth(I.World(m, u), (result.report.hand[0],))[lo:hi + 1]
     ours, _ = Q.clearances(Q.Clip(m), result.report.hand, slice(lo, hi + 1), u)
-    assert (ours < 0).sum() > 10   # (the arm turned off the head: 21 frames left inside)
+    assert (ours < 0).sum() > 5   # (the hand laid on the head: 7 frames left inside)
     assert not ((ours < 0) & ~(mine > 0)).any()
     assert (mine > 0).sum() - (ours < 0).sum() <= 3
     assert -ours.min() - 1e-9 <= mine.max() <= -ours.min() + 0.015 * u

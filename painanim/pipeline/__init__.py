@@ -61,7 +61,7 @@ class PainResult:
                  (body stages partition the frames; hand stages overlap them)
     report       :class:`PainReport`: what was chosen automatically, the quality figures
     base_motion  the same timeline before the hand IK (what the body stages show)
-    hand_joints  joints whose rotations the hand IK changes (upper arm, forearm)
+    hand_joints  joints whose rotations the hand IK changes (upper arm, forearm, the hand laid on the head)
     walk_aligned the walk as it plays from the first frame of ``lower_return`` on
                  (aligned, slow restart, looped if needed)
     loop_frames  reaction frame (at the output rate) of every hurt-loop frame

@@ -10,8 +10,10 @@ the pole comes last, since its plane turns over whenever the goal crosses the up
 line, mid-hold too.  ``t_hand`` is the shortest a reach or release takes: where one pops
 (its arm's pop ratio above ``HAND_POP_LIMIT``) it is lengthened in proportion to the
 excess.  Of the options tried (no pop first), the first whose arm never steps more than
-``ARM_STEP_LIMIT`` times the body's nearby steps from the reach to the release is kept,
-else the one that fails least.
+``ARM_STEP_LIMIT`` times the body's nearby steps from the reach to the release, and whose
+release's wrist is no faster than ``RELEASE_LIMIT`` times the source arm's, is kept, else
+the one that fails least.  The arm keeps out of the head (:class:`painanim.reach.HeadRoom`):
+the hand lies on it, the arm turns off it.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ ARM_STEP_LIMIT = 1.5    # the arm's step over the body's nearby steps, anywhere 
 HAND_MAX_SECONDS = 1.5  # a reach or release is lengthened to at most this (or 3 t_hand)
 RELEASE_AIM = 1.0       # the release's peak wrist speed over the source arm's around it, at most
 RELEASE_ROUNDS = 3      # rounds of lengthening the release towards RELEASE_AIM
+RELEASE_LIMIT = 1.2     # an option whose release outruns the source arm more than this fails (docs/design.md §8)
 RELEASE_WINDOW = 1      # frames at 30 fps either side of the frames feeding the release (as §8 measures)
 HEAD_MARGIN = 0.003      # the arm's bones keep this share of the figure height off the head (5 mm on 1.7 m)
 CONTACT_ROUNDS = 3      # rounds of the palm-contact fixed point (it converges ~30x per round)
@@ -202,8 +205,9 @@ class _Search:
             profile = self.profile(tr, tl)
             reach = self.solve(profile, policy)
             swing = self.swing(reach.motion, profile)
-            fails = max(pops) > HAND_POP_LIMIT or swing > ARM_STEP_LIMIT
-            score = (fails, max(max(pops) / HAND_POP_LIMIT, swing / ARM_STEP_LIMIT))
+            release = self.release_speed(reach.motion, profile) / RELEASE_LIMIT
+            fails = max(pops) > HAND_POP_LIMIT or swing > ARM_STEP_LIMIT or release > 1.0
+            score = (fails, max(max(pops) / HAND_POP_LIMIT, swing / ARM_STEP_LIMIT, release))
             if best is None or score < best[0]:
                 best = (score, reach, policy, tr, tl, profile)
             if not fails:
@@ -342,21 +346,22 @@ def _solve(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, p
     side = _side(base, s, plan, target, world, rolemap, struck_from)
     contact = anatomy.palm_point(base, side, rolemap=rolemap)
     search = _Search(base, s, plan, windows, pops, target, side, contact, rolemap, clips,
-                     _head_room(body, side, world))
+                     _head_room(body, side, world, contact))
     reach, profile, options = search.run()
     return Hand(reach, profile, options, bone, point, search.contact, side, impact_side, impact_reason)
 
 
-def _head_room(body, side: str, world):
+def _head_room(body, side: str, world, contact=None):
     """The :class:`painanim.reach.HeadRoom` the ``side`` arm keeps out of: the head of
-    ``body`` (:func:`_body_of`) with ``HEAD_MARGIN`` of the figure height; None without
-    a body."""
+    ``body`` (:func:`_body_of`) with ``HEAD_MARGIN`` of the figure height, the palm side
+    of the hand from ``contact`` (the palm point measured on the base motion); None
+    without a body."""
     if body is None:
         return None
     centre = body.segments(world, ("head",))[0][:, 0]
     tip = body.capsules[f"fingers_{side[0]}"].point_b
     return _reach.HeadRoom(centre, body.capsules["head"].radius + HEAD_MARGIN * body.height, tip,
-                           body.segments(world, ("neck", "chest", "abdomen")))
+                           body.segments(world, ("neck", "chest", "abdomen")), palm=contact)
 
 
 def _failure(hand: Hand) -> float:
@@ -390,9 +395,9 @@ def _probe_depth(base: Motion, s: PainSettings, plan: HandPlan, side: str, struc
     target = _reach.impact_target(base, bone, point, world)
     profile = _reach.reach_profile(base.num_frames, plan.reach_start, plan.t_reach, hold_until=plan.release_at,
                                    t_release=plan.t_release, curve=s.hand_curve)
+    contact = anatomy.palm_point(base, side, rolemap=rolemap)
     reach = _reach.reach_hand(base, target, profile, side, arc="auto" if s.arc is None else tuple(s.arc),
-                              contact=anatomy.palm_point(base, side, rolemap=rolemap), rolemap=rolemap,
-                              head=_head_room(body, side, world))
+                              contact=contact, rolemap=rolemap, head=_head_room(body, side, world, contact))
     return _head_depth(Hand(reach, profile, {}, bone, point, None, side, "", ""), body)
 
 
