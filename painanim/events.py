@@ -272,7 +272,8 @@ def _recovered(events: list, event: Event) -> Event | None:
 def _standing_jolts(events: list, fps: float) -> list:
     """``(index, event)`` of the hits and pushes that strike a standing body: not during
     a fall, on the ground or while getting up (nor ``SETTLE_AFTER_SECONDS`` after)."""
-    busy, down_from = [], None
+    first = next((e for e in events if e.kind in ("fall", "get_up")), None)
+    busy, down_from = [], 0 if first is not None and first.kind == "get_up" else None   # the clip starts down
     margin = int(round(SETTLE_AFTER_SECONDS * fps))
     for e in events:
         if e.kind == "fall":
@@ -290,10 +291,12 @@ def choose(events: list, fps: float) -> tuple:
     """``(index, reason)``: the event a pain timeline reacts to by default, or
     ``(None, reason)`` when the clip holds no reaction.
 
-    Of the hits and pushes that strike a standing body, the first whose recovery is in
-    the clip: a fall follows within ``FALL_AFTER_SECONDS`` and the body gets up again,
-    or it settles standing.  Else the first that a fall follows; else the first fall;
-    else the strongest (a short hit clip that ends mid-stagger)."""
+    One whose recovery is in the clip comes first: of the hits and pushes that strike a
+    standing body, the first that a fall follows within ``FALL_AFTER_SECONDS`` and the
+    body gets up again, or after which it settles standing; else the first fall the body
+    gets up from; else, for a clip that starts down, its get-up.  Only then one the clip
+    ends before the body is up again: the first hit or push that a fall follows, the
+    first fall, or the strongest hit or push (a short hit clip that ends mid-stagger)."""
     jolts = _standing_jolts(events, fps)
     falls = [e for e in events if e.kind == "fall"]
     ups = [e for e in events if e.kind == "get_up"]
@@ -308,12 +311,20 @@ def choose(events: list, fps: float) -> tuple:
                       f"which gets up again"
         if _recovered(events, e) is not None:
             return i, f"the first {e.kind} whose recovery is in the clip ({e.peak / fps:.2f} s)"
+    for i, e in enumerate(events):
+        if e.kind == "fall" and any(u.first > e.last for u in ups):
+            return i, f"the first fall whose recovery is in the clip ({e.first / fps:.2f} s): no blow found before it"
+    if ups and not any(f.first < ups[0].first for f in falls):
+        e = ups[0]
+        return events.index(e), f"the get-up at {e.first / fps:.2f} s: the clip starts down (fallen before its " \
+                                f"first frame) and no blow in it has its recovery in the clip"
     for i, e in jolts:
         if floored(e, False):
-            return i, f"the {e.kind} at {e.peak / fps:.2f} s, followed by a fall"
+            return i, f"the {e.kind} at {e.peak / fps:.2f} s, followed by a fall (the clip ends before the body is up)"
     for i, e in enumerate(events):
         if e.kind == "fall":
-            return i, f"the first fall ({e.first / fps:.2f} s): no blow found before it"
+            return i, f"the first fall ({e.first / fps:.2f} s): no blow found before it, and the clip ends before " \
+                      f"the body is up again"
     if jolts:
         i, e = max(jolts, key=lambda ie: ie[1].strength)
         return i, f"the strongest {e.kind} ({e.peak / fps:.2f} s); the clip ends before the body has settled " \
@@ -327,11 +338,17 @@ def reaction_span(events: list, index: int, num_frames: int, fps: float) -> tupl
     first settled standing stretch after it (not while down), at most
     ``RECOVERED_SECONDS`` after a get-up, and before the next hit, push or fall that
     starts once the body is up again (or ``NEXT_EVENT_SECONDS`` after the event when it
-    never went down); else the clip's last frame."""
+    never went down); else the clip's last frame.  The get-up of a clip that starts down
+    runs from ``PRE_ROLL_SECONDS`` before its rise passes ``UP`` (its peak: the walk buckles
+    into the rise instead of dropping to the floor pose the clip starts in) to at most
+    ``RECOVERED_SECONDS`` after it, likewise."""
     e = events[index]
     first = max(0, e.first - int(round(PRE_ROLL_SECONDS * fps)))
     last = num_frames - 1
     down, up_again = False, None
+    if e.kind == "get_up":   # a clip that starts down: its get-up is the reaction
+        up_again, last = e.last, min(last, e.last + int(round(RECOVERED_SECONDS * fps)))
+        first = max(0, e.peak - int(round(PRE_ROLL_SECONDS * fps)))
     # a blow that floors the body: standing still before the fall is not its end
     falling = any(x.kind == "fall" and 0 <= x.first - e.peak <= FALL_AFTER_SECONDS * fps for x in events)
     for x in events:

@@ -120,7 +120,7 @@ def test_given_points_win_and_a_clip_without_a_blow_keeps_the_papers_rear_point(
     walk, box = read_clip(WALKS["cmu"]), read_clip(BOXING)
     # the seated stretch and the get-up: no blow in the range
     r = pipeline.make_it_hurt(walk, box, PainSettings(reaction_range=(2440, 3069), loop_range=(2480, 2760)))
-    assert r.report.event is None or r.report.event.kind == "fall"
+    assert r.report.event is None or r.report.event.kind in ("fall", "get_up")   # no blow: the paper's point
     assert r.report.impact_side == "back" and "paper" in r.report.impact_side_reason
     r = pipeline.make_it_hurt(walk, box, PainSettings(impact_point=(0.0, 12.0, -9.0)))
     assert r.report.impact_side == "given" and r.report.impact_point == [0.0, 12.0, -9.0]
@@ -194,3 +194,31 @@ def test_fractions_are_seconds_not_frames():
             PainSettings.from_dict({"range_unit": "seconds", "loop_range": list(bad)})
     with pytest.raises(ValueError, match="'range_unit'"):
         PainSettings(range_unit="minutes").validate()
+
+
+def test_a_clip_that_starts_down_stands_up_before_the_hurt_loop_and_never_walks_off_the_floor():
+    """The fall take from lying (frame 276 at 30 fps): up at ~1.8 s, standing, falling again
+    at its end.  The reaction is its get-up (not the fall it ends in, which it never gets up
+    from): the hurt loop stands, the walk-off starts standing, the report says why."""
+    from painanim import events
+
+    clip = read_clip(FALLS).frames(276, 420)
+    r = pipeline.make_it_hurt(read_clip(WALKS["cmu"]), clip, PainSettings())
+    rep = r.report
+    assert rep.event.kind == "get_up" and "starts down" in rep.event_reason
+    fall = next(e for e in events.analyze(clip) if e.kind == "fall")
+    assert rep.reaction_range[1] < fall.first   # frames at 30 fps, as the clip's
+    # the walk buckles into the rise, not down to the floor pose the clip starts in in 0.3 s (2.7x)
+    up = next(e for e in events.analyze(clip) if e.kind == "get_up")
+    assert up.first < rep.hit_frame <= up.peak
+    assert {b.stage: b.ratio for b in rep.quality.boundaries}["impact"] <= 1.5
+    head = r.motion.skeleton.index(rep.impact_bone)
+    high = r.motion.world_positions()[:, head] @ r.motion.up_vector - rep.quality.reaction_floor
+    for name in ("hurt_loop", "lower_return"):
+        _, lo, hi = r.stage(name)
+        assert high[lo:hi + 1].min() > 0.75 * high[0], name   # standing (as it walked in), not on the floor
+    # the clip's last still frames after the loop play as they are (a join blended over all of them slid
+    # the feet: glide 27 cm/s against the clip's 0.8)
+    _, lo, hi = r.stage("recovery")
+    assert hi > lo and np.isnan(r.extras["source_frames"][lo:hi + 1, pipeline.REACTION_B]).all()
+    assert not [f for f in rep.quality.over_limit if f.endswith(":recovery")]

@@ -110,3 +110,46 @@ def test_signals_scale_with_the_figure_not_the_unit():
     b = events.signals(space.to_blender(box))
     np.testing.assert_allclose(a.head, b.head, atol=1e-9)
     np.testing.assert_allclose(a.speed, b.speed, rtol=1e-6, atol=1e-9)
+
+
+def _getup_slice(last=420):
+    """The fall take from lying (frame 276 at 30 fps): the performer gets up at ~0.5 s, stands
+    and (to frame 420) starts to fall again at ~3.8 s."""
+    return read_clip(FALLS).frames(276, last)
+
+
+def test_a_clip_that_starts_down_reacts_to_its_get_up_not_to_a_fall_it_ends_in():
+    """The first event whose recovery is in the clip: the clip's own get-up (it starts
+    down), not the fall at its end, which it never gets up from (a hurt loop on the floor
+    and a walk-off from it)."""
+    m = _getup_slice()
+    evs = events.analyze(m)
+    (up,), (fall,) = _of(evs, "get_up"), _of(evs, "fall")
+    assert up.first < fall.first and m.fps * 3.0 < fall.first and fall.last > m.num_frames - 0.5 * m.fps
+    i, why = events.choose(evs, m.fps)
+    assert evs[i] is up and "starts down" in why
+    first, last = events.reaction_span(evs, i, m.num_frames, m.fps)
+    assert up.first < first < up.peak and up.last < last < fall.first   # in the rise; standing, before the fall
+
+
+def test_a_jolt_while_getting_up_from_the_clips_start_is_not_a_blow():
+    """A get-up alone (the same take, cut before the next fall): the jerk of rising is not a
+    hit on a standing body; the get-up is what the clip reacts with."""
+    m = _getup_slice(386)
+    evs = events.analyze(m)
+    assert not _of(evs, "fall")
+    i, why = events.choose(evs, m.fps)
+    assert evs[i].kind == "get_up" and "starts down" in why
+
+
+def test_falls_with_no_blow_before_them_are_told_apart_by_their_recovery():
+    """With no blow found, the first fall the body gets up from; a fall it never gets up
+    from only when nothing else is there, and the reason says so."""
+    m = read_clip(FALLS)
+    evs = [e for e in events.analyze(m) if e.kind not in ("hit", "push")]
+    falls = _of(evs, "fall")
+    i, why = events.choose(evs, m.fps)
+    assert evs[i] is falls[0] and "recovery is in the clip" in why
+    tail = [e for e in evs if e.first >= falls[-1].first and e.kind != "get_up"]   # down for good
+    j, why = events.choose(tail, m.fps)
+    assert tail[j] is falls[-1] and "before the body is up again" in why

@@ -319,7 +319,8 @@ def test_a_foot_the_walk_off_blends_through_the_floor_is_lifted_out_of_it():
     getup = space.to_blender(read_clip("lafan1/fallAndGetUp3_subject1.bvh").frames(276, 420))
     walk = _walk("bandai_normal", None)
     for feet, worst in (("blended", -0.15), ("planted", -0.015)):
-        r = pipeline.make_it_hurt(walk, getup, PainSettings(feet=feet))
+        # event 1: the fall the clip ends in, so the walk-off starts from the floor
+        r = pipeline.make_it_hurt(walk, getup, PainSettings(feet=feet, reaction_event=1))
         _, first, last = r.stage("lower_return")
         deepest = contacts.foot_points(r.base_motion)[first:last + 1, :, 2].min() - r.report.quality.reaction_floor
         scale = r.motion.figure_height() / 1.7

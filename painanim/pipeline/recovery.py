@@ -2,11 +2,14 @@
 posture the loop reaches (docs/design.md §9).
 
 The loop's walk ends near its graph's exit, not always on it.  Where the two postures are
-close enough (``JOIN_FACTOR`` times the loop's ``d_threshold``), one more transition,
+close enough (``JOIN_FACTOR`` times the loop's ``d_threshold``) and the clip goes on for
+at least ``JOIN_FACTOR`` times the join's blend after the exit, one more transition,
 blended over longer the farther they are, takes it to the frame after the exit, so the
 recovery starts there whatever the loop's length; else the reaction plays on from the
-loop's last frame.  The loop's ground offset (the root carried across its jumps) stays
-on, so the recovery goes on from where the loop stopped.  Empty when the clip ends there.
+loop's last frame (a loop made of the clip's settled end has no more than its own still
+frames after the exit: a blend over all of them would slide the feet).  The loop's ground
+offset (the root carried across its jumps) stays on, so the recovery goes on from where
+the loop stopped.  Empty when the clip ends there.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from .hurt_loop import HurtLoop
 from .impact import Impact
 from .sources import SourceFrames
 
-JOIN_FACTOR = 2.0   # the loop may join the recovery across this many d_threshold
+JOIN_FACTOR = 2.0   # the loop may join the recovery across this many d_threshold (and blends of clip left)
 
 
 @dataclass(frozen=True)
@@ -41,9 +44,10 @@ def _join(ctx: Context, impact: Impact, loop: HurtLoop) -> tuple:
     d_threshold = loop.graph.graph.d_threshold
     positions = loop.graph.positions
     gap = float(motiongraph.posture_distance(positions[s_end], positions[exit_frame]))
-    if s_end != exit_frame and exit_frame < r_last and gap < JOIN_FACTOR * d_threshold:
+    k = 0
+    if s_end != exit_frame and gap < JOIN_FACTOR * d_threshold:
         k = int(min(JOIN_FACTOR * b, max(b, np.ceil(b * gap / d_threshold))))
-        k = min(k, r_last - exit_frame)
+    if k and r_last - exit_frame >= JOIN_FACTOR * k:
         src = np.arange(exit_frame + 1, r_last + 1)
         settle = max(1, int(round(motiongraph.ROOT_SETTLE_SECONDS * ctx.fps)))
         rec = motiongraph.blend_transitions(R_al, np.concatenate(([s_end], src)), k,
