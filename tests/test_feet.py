@@ -157,7 +157,18 @@ def test_feet_pass_turns_only_the_legs_there_and_keeps_bones(walk_off_runs):
     assert frames.min() >= planted.stage("hurt_loop")[1] and frames.max() < planted.report.full_return_frame
     _, a, b = planted.stage("recovery")
     assert not changed[a:b + 1].any()    # the get-up is the reaction as it is (the loop's feet have stepped back)
-    np.testing.assert_array_equal(blended.base_motion.translations, planted.base_motion.translations)
+    # the root only comes down (where a leg cannot reach its planted foot), a little, smoothly
+    from painanim.pipeline import feet
+
+    m0, m1 = blended.base_motion, planted.base_motion
+    hip = m1.hips_index()
+    moved = np.abs(m0.translations - m1.translations).max(axis=2) > 0
+    assert set(np.nonzero(moved.any(axis=0))[0].tolist()) <= {hip}
+    drop = (m0.world_positions()[:, hip] - m1.world_positions()[:, hip]) @ m1.up_vector
+    scale = m1.figure_height() / 1.7
+    assert drop.min() > -1e-9 and drop.max() <= feet.DROP_MAX * scale + 1e-9
+    assert np.abs(np.diff(drop, 2)).max() * m1.fps ** 2 < 2.0 * scale, "the root's drop pops"
+    assert not moved[:planted.stage("hurt_loop")[1]].any() and not moved[planted.report.full_return_frame:].any()
     # bone lengths exact; the knee never straighter than full extension
     pos = planted.base_motion.world_positions()
     for a in c.ankles:
@@ -287,26 +298,73 @@ def test_a_target_on_the_ankle_gives_the_leg_back_as_it_is():
     assert moved < 0.01 * m.figure_height() / 1.7, f"a joint moved {100 * moved:.2f} cm"
 
 
+def _knee_jerk(motion, legs, first, stop):
+    """The largest frame-to-frame change of a knee's bend speed (deg/frame^2), frames first..stop-1."""
+    pos = motion.world_positions()
+    worst = 0.0
+    for t, s, a in legs:
+        u, v = pos[:, s] - pos[:, t], pos[:, a] - pos[:, s]
+        cos = np.sum(u * v, axis=-1) / (np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1))
+        bend = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+        worst = max(worst, float(np.abs(np.diff(bend[first:stop], 2)).max()))
+    return worst
+
+
 @pytest.mark.parametrize("take", ["lafan1/fallAndGetUp3_subject1.bvh", "lafan1/push1_subject2.bvh"])
 def test_the_hurt_loop_of_a_standing_take_keeps_its_feet_still(take):
-    """A LaFAN1 take's hurt loop stands still; its transitions blended two runs' feet apart
-    (glide 15-20x the take's own, slides of 10-12 cm): planted through them, the feet glide
-    at most a tenth of that (push) or 0.6 of it (fall: the loop's sway drags the feet, which
-    step when left 8 cm behind) and slide at most 3 cm (fall) or 9 cm (push: its straight
-    standing legs cannot reach further); the recovery after it is the take as it is."""
+    """A LaFAN1 take's hurt loop stands still; blended, its transitions put two runs' feet
+    apart (glide 15-20x the take's own, slides of 10-12 cm), and the feet following the
+    take's own small drifts through a loop of many runs crept 7-10 cm (push).  Planted,
+    a held foot stays put through the whole loop (its heel rolling towards the toe as the
+    take's does), the root comes down where a straight standing leg cannot reach it, and a
+    foot left off steps back before the walk-off: every stance slides at most
+    max(2 cm, the take's own) and the feet glide at most 1.2x the take's; the knees are
+    no jerkier than the blend's; the recovery after the loop is the take as it is."""
     from painanim import pipeline
+    from painanim.pipeline import feet
     from painanim.settings import PainSettings
 
     walk, reaction = _walk("bandai_normal", None), space.to_blender(read_clip(take))
-    blended = pipeline.make_it_hurt(walk, reaction, PainSettings(feet="blended")).report.quality
-    q = pipeline.make_it_hurt(walk, reaction).report.quality
-    st, bl = (next(s for s in x.stages if s.stage == "hurt_loop") for x in (q, blended))
-    assert st.glide <= (0.6 if "fall" in take else 0.1) * bl.glide, \
-        f"glide {100 * st.glide:.2f} cm/s (blended {100 * bl.glide:.2f})"
-    limit = (0.03 if "fall" in take else 0.09) * q.unit_scale
-    assert st.slide <= limit, f"slide {100 * st.slide:.1f} cm (blended {100 * bl.slide:.1f})"
+    blended = pipeline.make_it_hurt(walk, reaction, PainSettings(feet="blended"))
+    r = pipeline.make_it_hurt(walk, reaction)
+    q = r.report.quality
+    st = next(s for s in q.stages if s.stage == "hurt_loop")
+    limit = max(0.02 * q.unit_scale, st.source_slide)
+    assert st.slide <= limit, f"slide {100 * st.slide:.1f} cm (limit {100 * limit:.1f})"
+    assert st.glide <= 1.2 * st.source_glide, \
+        f"glide {100 * st.glide:.2f} cm/s (the take's {100 * st.source_glide:.2f})"
+    assert not {"slide:hurt_loop", "glide:hurt_loop"} & set(q.over_limit)
     rec = [s for s in q.stages if s.stage == "recovery"]
     assert all(s.glide <= s.source_glide + 1e-9 for s in rec)
+    legs = feet._legs(r.base_motion, contacts.foot_contacts(r.extras["walk"]))
+    _, first, _ = r.stage("hurt_loop")
+    stop = r.report.full_return_frame
+    jerk, was = _knee_jerk(r.base_motion, legs, first, stop), _knee_jerk(blended.base_motion, legs, first, stop)
+    assert jerk <= was + 0.5, f"a knee pops: {jerk:.1f} deg/frame^2 (blended {was:.1f})"
+
+
+def test_a_loop_going_straight_into_the_walk_off_hands_it_its_feet():
+    """The LaFAN1 push's loop runs up to the walk-off (no recovery between): a foot held off
+    where the held hurt pose has it (7 cm on the right, 4 cm on the left before) steps
+    back before the loop ends, so the walk-off starts from the pose's own feet."""
+    from painanim import pipeline
+    from painanim.pipeline import feet
+    from painanim.pipeline.sources import SourceFrames
+    from painanim.settings import PainSettings
+
+    walk, reaction = _walk("bandai_normal", None), space.to_blender(read_clip("lafan1/push1_subject2.bvh"))
+    r = pipeline.make_it_hurt(walk, reaction)
+    blended = pipeline.make_it_hurt(walk, reaction, PainSettings(feet="blended"))
+    _, _, last = r.stage("hurt_loop")
+    assert r.stage("lower_return")[1] == last + 1
+    src = SourceFrames(*r.extras["source_frames"].T.copy())
+    body = [s for s in r.stages if s[0] in pipeline.BODY_STAGES]
+    until = r.stage("return")[1] + round(r.motion.fps * 1.0)   # return_seconds: the upper body back
+    p = feet.plant_feet(blended.base_motion, src, body, r.extras["walk"], r.extras["reaction"], until=until,
+                        hold_legs=until - r.stage("return")[1])
+    np.testing.assert_allclose(p.motion.rotations, r.base_motion.rotations, atol=1e-12)
+    off = np.linalg.norm(p.offset[last, :, :2], axis=-1)
+    assert off.max() < 0.015 * r.motion.figure_height() / 1.7, f"feet {100 * off} cm off at the loop's end"
 
 
 def test_a_foot_the_walk_off_blends_through_the_floor_is_lifted_out_of_it():

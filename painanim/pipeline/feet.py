@@ -18,33 +18,41 @@ takes that out:
   it is down: a blend into a clip that stands on a foot lands it, and a foot drifting
   just above the floor stops instead of being dragged.
 - *Where it stays:* while a foot is planted its pivot (the ankle while the heel is down,
-  else the toe joint) moves only as it moves in the sources: frame to frame, the step
-  of the pivot in each source clip, turned by the heading between the result and that
-  clip, mixed over the clips by their share of the frame (:func:`_column_weights`).
-  What the result adds on top (the blend's slide, and its swivel of the foot about the
-  up axis) is summed into an offset of the whole foot; where the result is one clip as
-  it is, the offset does not change (and is zero if the stance started there).  A foot
-  that both runs of one clip blended into each other plant (a jump of the walk's loop, a
-  hurt loop's transition) stays put through the blend (their own small drifts, mixed,
-  would add up).  Its height and tilt are the sources' (both clips stand on one floor): a foot planted in
-  every clip is put at their pivot height and foot pitch, a landed one is raised to its
-  planted height (the feeding clips' own, mixed by their share: two rigs' ankles stand
-  at different heights on one floor) if the blend sinks it.  A free foot the blend puts
-  more than ``FLOOR_SLACK`` below its planted height and below where the clips put it
-  (a crouched pose's legs blended joint by joint into the walk's swing it through the
-  floor) is lifted by the difference; a clip's own dip (a toe through the floor on a
-  frame of its swing) is left as it is.
+  else the toe joint) moves only as it moves in the sources: frame to frame, the step of
+  the pivot in each source clip, turned by the heading between the result and that clip,
+  mixed over the clips by their share of the frame (:func:`_column_weights`). What the
+  result adds on top (the blend's slide, and its swivel of the foot about the up axis)
+  is summed into an offset of the whole foot; where the result is one clip as it is, the
+  offset does not change (and is zero if the stance started there).  A foot that both
+  runs of one clip blended into each other plant (a jump of the walk's loop, a hurt
+  loop's transition) stays put through the blend (their own small drifts, mixed, would
+  add up), and so does one every clip plants where the walk does not feed the legs (the
+  hurt loop: a take's drifts of a foot, played run after run, would creep several
+  centimetres), its turn about the up axis too, but for its roll: while the clips lift
+  its heel more than ``HEEL_LIFT`` off the planted toe, the ankle comes towards the toe
+  along the foot as theirs does.  Its height and tilt are the sources' (both clips stand
+  on one floor): a foot planted in every clip is put at their pivot height and foot
+  pitch, a landed one is raised to its planted height (the feeding clips' own, mixed by
+  their share: two rigs' ankles stand at different heights on one floor) if the blend
+  sinks it.  A free foot the blend puts more than ``FLOOR_SLACK`` below its planted
+  height and below where the clips put it (a crouched pose's legs blended joint by joint
+  into the walk's swing it through the floor) is lifted by the difference; a clip's own
+  dip (a toe through the floor on a frame of its swing) is left as it is.
 - *Steps:* a planted foot left more than ``STEP_REACH`` from where the blend puts it
   steps there instead of being dragged or stretching the leg: over ``STEP_SECONDS`` it
   is free, leaving the held spot at rest (the offset that holds it, eased out) along an
   arc ``STEP_HEIGHT`` high that starts and ends flat; then it is planted afresh.  Away
   from the walk one foot steps at a time (not while the other is off the floor).
-  ``SETTLE_SECONDS`` before the window ends, a foot held more than ``SETTLE_REACH`` off
-  steps back, so the offsets are gone before they ease out.
+  ``SETTLE_SECONDS`` before the window ends, and before the walk takes the legs (a hurt
+  loop going straight into the walk-off), a foot held more than ``SETTLE_REACH`` off
+  steps back, so the offsets are gone before they ease out (from there on, a foot the
+  hurt loop held put moves with its clips again but through their blends).  Away from
+  the walk the foot only lifts over the first ``STEP_LEAD`` of the step and only comes
+  down over the last (its heel and toe leave the floor before it travels).
 - *Continuity:* when the foot lifts, the offset eases out to zero over
   ``EASE_SECONDS`` (a foot that lands again before that carries the rest on); height
   and tilt ease out after a lift and in before a landing.
-- *Where:* in ``PLANTED_STAGES`` (the hurt loop's transitions, two runs of the reaction
+- *Where:* in ``PLANTED_STAGES`` (the hurt loop, its transitions two runs of the reaction
   blended; the walk-off: the hurt pose's feet into the restarting walk's, and the walk's
   loop jumps there) up to the frame the caller gives (the upper body back in the walk:
   from there on the result is the aligned walk, §9), the offsets easing to zero over
@@ -58,8 +66,12 @@ takes that out:
   ``KEEP_REACH`` of the leg's length) a bent leg turns to its own plane and the soft reach
   to its own straightness, so a zero offset gives the leg back as it is and the pass
   starts and stops without a jump of the knee.  The foot takes the turned and tilted
-  world rotation.  Rotations only: bone lengths and the root are untouched, and every
-  frame without an offset is left exactly as it was.
+  world rotation.  Where a moved foot is beyond that soft reach (a straight standing
+  leg whose foot stays put while the body sways off it), the root comes down first by
+  the least that brings it within (:func:`_root_drop`, at most ``DROP_MAX``), held and
+  smoothed in time, and both legs are solved on the lowered body.  Bone lengths are
+  untouched; the root moves only down, and only there; every frame without an offset
+  or a drop is left exactly as it was.
 """
 
 from __future__ import annotations
@@ -80,12 +92,15 @@ LAND_HEIGHT = 0.03      # m (1.7 m body): a foot that one source plants is plant
 STEP_REACH = 0.08      # m (1.7 m body): a planted foot left this far behind by a blend steps
 STEP_SECONDS = 0.3      # ... over this time
 STEP_HEIGHT = 0.04      # m: how high the foot lifts in that step
+STEP_LEAD = 0.1         # ... and the share of it the foot only lifts at its start (lands at its end)
 STEEP_DEGREES = 45.0    # a foot steeper than this has no heading to keep
 KNEE_SOFTNESS = 0.03    # the legs' soft reach starts this share of full extension short of it
 FLOOR_SLACK = 0.01      # m (1.7 m body): a free foot the blend sinks deeper than this is lifted
 SETTLE_REACH = 0.01     # m (1.7 m body): a foot held this far off the body's steps before the window ends
 SETTLE_SECONDS = 0.5    # ... landing this long before the end
 KEEP_REACH = 0.02       # a foot moved this share of the leg's length gets the legs' soft reach in full
+HEEL_LIFT = 0.01        # m (1.7 m body): a heel the clips lift this far off its planted height rolls
+DROP_MAX = 0.1          # m (1.7 m body): the root is lowered at most this far for a leg to reach its foot
 WALK_LEGS_STAGES = ("lower_return", "return")   # the legs there are the walk's alone
 PLANTED_STAGES = ("hurt_loop", "lower_return", "return")   # where blends make feet slide: loop, walk-off
 
@@ -267,20 +282,22 @@ def _levels(planted: np.ndarray, gap: np.ndarray, ease: int) -> np.ndarray:
 
 
 def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int, reach: float = np.inf, step: int = 1,
-             settle=None, busy=None) -> tuple:
+             settle=None, busy=None, lead=None) -> tuple:
     """``(offset, held, arc)`` of one foot.  ``offset`` ``(F, K)`` (``excess`` ``(F, K)``:
     a step along the ground, a turn): minus the excess summed over each planted run (the
     run's first frame adds none), eased out to zero over ``ease`` frames after it.  A
     foot whose ground offset (the first three columns) grows past ``reach`` takes a step
     instead of being dragged: over the next ``step`` frames it is free (``held`` False),
     its offset easing to zero, and ``arc`` ``(F,)`` lifts it (0 .. 1 .. 0); then it is
-    planted afresh."""
+    planted afresh.  A step starting where ``lead`` ``(F,)`` holds only lifts the foot over
+    the first ``STEP_LEAD`` of it and only sets it down over the last."""
     n = len(planted)
     out = np.zeros((n,) + excess.shape[1:])
     held = np.asarray(planted, dtype=bool).copy()
     arc = np.zeros(n)
     fade = 1.0 - curves.curve("ease_in_out", np.arange(1, ease + 1) / (ease + 1))
-    swing = 1.0 - curves.curve("ease_in_out", np.arange(1, step + 1) / (step + 1))
+    swings = [1.0 - curves.curve("ease_in_out", np.clip((np.arange(1, step + 1) / (step + 1) - k) / (1.0 - 2.0 * k),
+                                                       0.0, 1.0)) for k in (0.0, STEP_LEAD)]
     lift = (1.0 - np.cos(2.0 * np.pi * np.arange(1, step + 1) / (step + 1))) / 2.0
     carry = np.zeros(excess.shape[1:])
     last_end = None
@@ -315,6 +332,7 @@ def _offsets(planted: np.ndarray, excess: np.ndarray, ease: int, reach: float = 
             # the step leaves the held spot for where the blend puts the foot, which
             # goes on moving: the offset that holds it there, eased out (the foot starts
             # at rest, not at the blend's speed)
+            swing = swings[int(lead is not None and bool(lead[t]))]
             out[t:t + m] = run[t - pos:t - pos + m] * swing[:m, None]
             held[t:t + m] = False
             arc[t:t + m] = lift[:m]
@@ -413,15 +431,16 @@ def plant_feet(body: Motion, sources: SourceFrames, stages, walk: Motion, reacti
     ease = max(1, int(round(EASE_SECONDS * body.fps)))
     window = _window(stages, body.num_frames, until, ease)
     offset = np.zeros((body.num_frames, 2, 3))
-    rotations = body.rotations.copy()
+    rotations, translations = body.rotations.copy(), body.translations.copy()
     held = np.zeros((2, body.num_frames, 2), dtype=bool)
     for first, stop in zip(*runs(window > 0)):
         part = body.frames(first, stop)
         cols = [(clip, frames[first:stop]) for clip, frames in columns]
-        rotations[first:stop], offset[first:stop], held[0, first:stop], held[1, first:stop] = _plant_block(
+        (rotations[first:stop], translations[first:stop], offset[first:stop], held[0, first:stop],
+         held[1, first:stop]) = _plant_block(
             part, cols, (heel[first:stop], toe[first:stop]), (maybe[0][first:stop], maybe[1][first:stop]),
             window[first:stop], clips[0].contacts, ease)
-    return PlantedFeet(body.replace(rotations=rotations), held[0], held[1], offset)
+    return PlantedFeet(body.replace(rotations=rotations, translations=translations), held[0], held[1], offset)
 
 
 def _two_runs(columns, n: int) -> np.ndarray:
@@ -434,14 +453,27 @@ def _two_runs(columns, n: int) -> np.ndarray:
     return out
 
 
-def _settle(window: np.ndarray, before: int) -> np.ndarray:
-    """``(F,)`` bool: the frame ``before`` frames ahead of the window's end (where a held
-    foot steps so that it has landed where the body has it before the offsets ease out)."""
+def _settle(window: np.ndarray, before: int, walking: np.ndarray) -> np.ndarray:
+    """``(F,)`` bool: the frame ``before`` frames ahead of the window's end, and of where
+    the walk starts feeding the legs inside it (``walking`` ``(F,)``: a hurt loop going
+    straight into the walk-off), where a held foot steps so that it has landed where
+    the body has it before the offsets ease out (before the walk takes the legs)."""
     out = np.zeros(len(window), dtype=bool)
     for a, b in zip(*runs(window > 0)):
         if window[b - 1] < 1.0:        # the window eases out there
             out[max(a, b - before)] = True
+        for k in np.flatnonzero(walking[a + 1:b] & ~walking[a:b - 1]) + a + 1:
+            out[max(a, k - before)] = True
     return out
+
+
+def _tails(settle: np.ndarray, walking: np.ndarray) -> np.ndarray:
+    """``(F,)`` bool: from each :func:`_settle` frame to the walk or the window's end,
+    where a foot no longer stays put against its clips' drifts (it would be left off
+    again after stepping back, and eased in a few frames onto them)."""
+    stop = np.maximum.accumulate(np.where(walking, np.arange(len(walking)), -1))
+    last = np.maximum.accumulate(np.where(settle, np.arange(len(settle)), -1))
+    return (last >= 0) & (last > stop) & ~walking
 
 
 def _tip_heights(part: Motion, world, c: contacts.FootContacts, toe_heights: np.ndarray) -> np.ndarray:
@@ -470,13 +502,28 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
     every = np.stack(planted, axis=-1)
     # a foot that every clip of a blend plants stays put through the blend (the clips'
     # own small drifts, mixed, would add up over a stance longer than any of theirs)
-    still = _two_runs(columns, part.num_frames)[:, None, None] & every
-    excess[1:, :, :, :3] = np.diff(pts, axis=0) - np.where(still[1:, ..., None], 0.0, steps[1:])
+    walking = np.zeros(part.num_frames, dtype=bool)         # the walk feeds the legs (its own steps)
+    for _, frames in columns[:2]:                            # the walk's columns (:func:`_columns`)
+        walking |= np.isfinite(frames)
+    settle = _settle(window, max(1, int(round(STEP_SECONDS * part.fps))) + int(round(SETTLE_SECONDS * part.fps)),
+                     walking), SETTLE_REACH * unit
+    still = (_two_runs(columns, part.num_frames) | (~walking & ~_tails(settle[0], walking)))[:, None, None] & every
+    rest = np.where(np.isfinite(rest), rest, _rest(c))         # (F, 2, 2) the feeding clips' planted heights
+    # ... but for its roll: a heel the clips lift off the planted toe comes towards it along
+    # the foot as theirs does
+    along = pts[:, :, 1] - pts[:, :, 0]
+    along -= (along @ up)[..., None] * up
+    along /= np.maximum(np.linalg.norm(along, axis=-1, keepdims=True), 1e-300)
+    roll = np.zeros_like(steps)
+    lifted = (np.nan_to_num(heights[..., 0] - rest[..., 0]) > HEEL_LIFT * unit) & (every[..., 1] | maybe[1])
+    roll[:, :, 0] = np.where(lifted[..., None], np.sum((steps[:, :, 0] - steps[:, :, 1]) * along, axis=-1,
+                                                      keepdims=True) * along, 0.0)
+    excess[1:, :, :, :3] = np.diff(pts, axis=0) - np.where(still[1:, ..., None], roll[1:], steps[1:])
     excess[..., u] = 0.0
     # a foot's heading is only read off a foot that lies along the ground (not one on its tip)
     flat = np.abs(f_pitch) < np.radians(STEEP_DEGREES)
+    turns = np.where(still.any(axis=-1), 0.0, turns)
     excess[1:, :, :, 3] = np.where(flat[1:] & flat[:-1], _wrap(np.diff(f_yaw, axis=0)) - turns[1:], 0.0)[:, :, None]
-    rest = np.where(np.isfinite(rest), rest, _rest(c))         # (F, 2, 2) the feeding clips' planted heights
     z = pts[..., u]
     lowest = np.stack((z[..., 0], np.minimum(z[..., 1], _tip_heights(part, world, c, z[..., 1]))), axis=-1)
     low = lowest < rest + LAND_HEIGHT * unit
@@ -495,17 +542,13 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
     reach, step = STEP_REACH * unit, max(1, int(round(STEP_SECONDS * part.fps)))
     move, tilt = np.zeros((part.num_frames, 2, 4)), np.zeros((part.num_frames, 2))
     heel, held = np.zeros((part.num_frames, 2), dtype=bool), np.zeros((part.num_frames, 2), dtype=bool)
-    settle = _settle(window, step + int(round(SETTLE_SECONDS * part.fps))), SETTLE_REACH * unit
-    walking = np.zeros(part.num_frames, dtype=bool)         # the walk feeds the legs (its own steps)
-    for _, frames in columns[:2]:                            # the walk's columns (:func:`_columns`)
-        walking |= np.isfinite(frames)
     for side in range(2):
         on_heel = down[0][:, side]
         # one foot steps at a time: not while the other is off the floor in the clips (the
         # first) or not held (the second)
         busy = (~(down[0][:, 1] | down[1][:, 1]) if side == 0 else ~held[:, 0]) & ~walking
         move[:, side], held[:, side], arc = _offsets(on_heel | down[1][:, side], np.where(
-            on_heel[:, None], excess[:, side, 0], excess[:, side, 1]), ease, reach, step, settle, busy)
+            on_heel[:, None], excess[:, side, 0], excess[:, side, 1]), ease, reach, step, settle, busy, ~walking)
         heel[:, side] = on_heel & held[:, side]
         lift = _levels(held[:, side], np.where(heel[:, side], gaps[:, side, 0], gaps[:, side, 1]), ease)
         move[:, side, u] = np.where(held[:, side], lift, np.maximum(lift, deep[:, side])) \
@@ -515,14 +558,15 @@ def _foot_moves(part: Motion, world, pts, columns, planted, maybe, window, c: co
 
 
 def _plant_block(part: Motion, columns, planted, maybe, window, c: contacts.FootContacts, ease: int) -> tuple:
-    """``(rotations, offset, heel, toe)`` of a stretch ``part`` of the body inside the
-    window (:func:`plant_feet`; ``columns``, ``window`` for its frames; ``planted``:
-    ``(heel, toe)`` planted in every clip feeding the legs, ``maybe`` in some: there
-    the foot is planted once it is down, within ``LAND_HEIGHT`` of its planted height; a
-    blend into a clip that stands on a foot lands it instead of dragging it in).  The
-    returned contacts are the ones held (:func:`_foot_moves`)."""
+    """``(rotations, translations, offset, heel, toe)`` of a stretch ``part`` of the body
+    inside the window (:func:`plant_feet`; ``columns``, ``window`` for its frames;
+    ``planted``: ``(heel, toe)`` planted in every clip feeding the legs, ``maybe`` in
+    some: there the foot is planted once it is down, within ``LAND_HEIGHT`` of its
+    planted height; a blend into a clip that stands on a foot lands it instead of
+    dragging it in).  The returned contacts are the ones held (:func:`_foot_moves`);
+    the translations lower the root where a leg could not reach its foot
+    (:func:`_root_drop`)."""
     world = part.forward_kinematics()
-    up = part.up_vector
     pts = _pivots(world[0], c)
     move, tilt, heel, toe = _foot_moves(part, world, pts, columns, planted, maybe, window, c, ease)
     # the pivot: the ankle while the heel is held, the toe while only the toe is; a free
@@ -530,23 +574,80 @@ def _plant_block(part: Motion, columns, planted, maybe, window, c: contacts.Foot
     frame = np.arange(part.num_frames)[:, None]
     last = np.maximum.accumulate(np.where(heel | toe, frame, -1), axis=0)
     on_ankle = np.where(last >= 0, np.take_along_axis(heel, np.maximum(last, 0), axis=0), True)
+    legs = _legs(part, c)
+    goals = [_goal(part, world, pts, move, tilt, on_ankle, side, leg) for side, leg in enumerate(legs)]
+    drop = _root_drop(part, world, legs, goals, window, ease)
+    translations = part.translations
+    if drop.any():
+        translations = _lowered(part, world, drop)
+        world = part.replace(translations=translations).forward_kinematics()
     rotations = part.rotations.copy()
+    for leg, (moved, target, foot) in zip(legs, goals):
+        idx = np.nonzero(moved | (drop > 0))[0]
+        if len(idx):
+            _solve_leg(rotations, world, part.skeleton.parents, leg, target[idx], idx,
+                       elbow_hinge(part, leg, world), foot[idx])
+    return rotations, translations, move[..., :3], heel, toe
+
+
+def _goal(part: Motion, world, pts, move, tilt, on_ankle, side: int, leg) -> tuple:
+    """``(moved (F,) bool, target (F, 3), foot (F, 4))`` of one leg: where its ankle goes
+    and the foot's world rotation (the pivot moved by ``move``, the foot turned about the
+    up axis and tilted about its across axis), and the frames where it is moved at all."""
+    up = part.up_vector
     eps = 1e-7 * part.figure_height()
-    for side, leg in enumerate(_legs(part, c)):
-        idx = np.nonzero((np.linalg.norm(move[:, side, :3], axis=-1) > eps) | (np.abs(move[:, side, 3]) > 1e-7)
-                         | (np.abs(tilt[:, side]) > 1e-7))[0]
-        if not len(idx):
-            continue
-        pivot = np.where(on_ankle[idx, side, None], pts[idx, side, 0], pts[idx, side, 1])
-        across = np.cross(pts[idx, side, 1] - pts[idx, side, 0], up)
-        across /= np.maximum(np.linalg.norm(across, axis=-1, keepdims=True), 1e-300)
-        turn = quat.mul(quat.from_axis_angle(np.broadcast_to(up, (len(idx), 3)), move[idx, side, 3]),
-                        quat.from_axis_angle(across, tilt[idx, side]))
-        ankle = world[0][idx, leg[2]]
-        target = pivot + move[idx, side, :3] + quat.rotate(turn, ankle - pivot)
-        foot = quat.mul(turn, world[1][idx, leg[2]])
-        _solve_leg(rotations, world, part.skeleton.parents, leg, target, idx, elbow_hinge(part, leg, world), foot)
-    return rotations, move[..., :3], heel, toe
+    moved = ((np.linalg.norm(move[:, side, :3], axis=-1) > eps) | (np.abs(move[:, side, 3]) > 1e-7)
+             | (np.abs(tilt[:, side]) > 1e-7))
+    pivot = np.where(on_ankle[:, side, None], pts[:, side, 0], pts[:, side, 1])
+    across = np.cross(pts[:, side, 1] - pts[:, side, 0], up)
+    across /= np.maximum(np.linalg.norm(across, axis=-1, keepdims=True), 1e-300)
+    turn = quat.mul(quat.from_axis_angle(np.broadcast_to(up, (part.num_frames, 3)), move[:, side, 3]),
+                    quat.from_axis_angle(across, tilt[:, side]))
+    ankle = world[0][:, leg[2]]
+    target = np.where(moved[:, None], pivot + move[:, side, :3] + quat.rotate(turn, ankle - pivot), ankle)
+    return moved, target, quat.mul(turn, world[1][:, leg[2]])
+
+
+def _root_drop(part: Motion, world, legs, goals, window: np.ndarray, ease: int) -> np.ndarray:
+    """``(F,)`` how far to lower the root on each frame: the least that brings every moved
+    foot's target (``goals``, :func:`_goal`) within the leg's soft reach (where the
+    two-bone solver meets it: ``KNEE_SOFTNESS`` short of full extension, or the leg's own
+    reach as the foot is barely moved, as :func:`painanim.ik.two_bone_ik` yields), at most
+    ``DROP_MAX``; held over ``ease`` frames either side and smoothed over as many, so it
+    is never less than a frame needs and eases in and out; times ``window``."""
+    pos = world[0]
+    up = part.up_vector
+    need = np.zeros(part.num_frames)
+    for (t, s, a), (moved, target, _) in zip(legs, goals):
+        length = np.linalg.norm(pos[:, s] - pos[:, t], axis=-1) + np.linalg.norm(pos[:, a] - pos[:, s], axis=-1)
+        keep = 1.0 - np.clip(np.linalg.norm(target - pos[:, a], axis=-1) / (KEEP_REACH * length), 0.0, 1.0)
+        start = (1.0 - KNEE_SOFTNESS) * length
+        own = np.minimum(np.linalg.norm(pos[:, a] - pos[:, t], axis=-1), length)
+        limit = start + keep * np.maximum(own - start, 0.0)
+        d = target - pos[:, t]
+        down = -(d @ up)                       # the target's depth below the hip
+        flat = np.maximum(np.sum(d * d, axis=-1) - down * down, 0.0)
+        dz = down - np.sqrt(np.maximum(limit * limit - flat, 0.0))
+        need = np.maximum(need, np.where(moved & (down > 0.0), np.maximum(dz, 0.0), 0.0))
+    need = np.minimum(need, DROP_MAX * part.figure_height() / 1.7)
+    if not need.any():
+        return need
+    w = max(1, int(ease))
+    held = np.lib.stride_tricks.sliding_window_view(np.pad(need, w), 2 * w + 1).max(axis=-1)
+    kernel = np.hanning(2 * w + 3)[1:-1]
+    smooth = np.convolve(np.pad(held, w, mode="edge"), kernel / kernel.sum(), mode="valid")
+    return smooth * window
+
+
+def _lowered(part: Motion, world, drop: np.ndarray) -> np.ndarray:
+    """``part``'s translations with the root-motion joint lowered by ``drop`` ``(F,)``
+    along the up axis (through its own translation, in its parent's frame)."""
+    tr = part.translations.copy()
+    hip = part.hips_index()
+    shift = -drop[:, None] * part.up_vector
+    parent = part.skeleton.parents[hip]
+    tr[:, hip] += shift if parent < 0 else quat.rotate(quat.conjugate(world[1][:, parent]), shift)
+    return tr
 
 
 def build(ctx, body: Motion, sources: SourceFrames, stages) -> Motion:
