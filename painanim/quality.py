@@ -118,6 +118,22 @@ def _speed(pts: np.ndarray, fps: float) -> np.ndarray:
     return np.linalg.norm(np.gradient(pts, axis=0), axis=-1) * fps
 
 
+def _low_level(h: np.ndarray) -> np.ndarray:
+    """``(P,)`` the 5th percentile of each column of ``h`` ``(F, P)``, ``F >= 1``: the
+    value ``np.percentile(h, 5, axis=0)`` gives (its linear interpolation between two
+    order statistics, NaN for a column with a NaN), from one partial sort."""
+    n = len(h)
+    v = (n - 1) * (5 / 100)
+    lo = int(np.floor(v))
+    if lo >= n - 1:
+        return np.array(h[-1], dtype=float)
+    part = np.partition(h, np.unique([lo, lo + 1, n - 1]), axis=0)
+    a, b, t = part[lo], part[lo + 1], v - lo
+    diff = b - a
+    out = b - diff * (1 - t) if t >= 0.5 else a + diff * t
+    return np.where(np.isnan(part[-1]), part[-1], out)
+
+
 def stance(pts: np.ndarray, up: int, fps: float, u: float) -> np.ndarray:
     """``(F, P)`` bool: which foot points are in stance on each frame (module doc) among
     the foot points ``pts`` ``(F, P, 3)``; ``up`` the up axis index, ``u`` the length
@@ -125,7 +141,7 @@ def stance(pts: np.ndarray, up: int, fps: float, u: float) -> np.ndarray:
     if len(pts) == 0:
         return np.zeros(pts.shape[:2], dtype=bool)
     h = pts[..., up]
-    low = np.percentile(h, 5, axis=0)
+    low = _low_level(h)
     ok = (h - low <= STANCE_BAND * u) & (_speed(pts, fps) < STANCE_SPEED * u)
     need = max(1, int(round(STANCE_SECONDS * fps)))
     col, a, b = _column_runs(ok)
@@ -142,10 +158,11 @@ def _ground(v: np.ndarray, up: int) -> np.ndarray:
     return g
 
 
-def feet_figures(pts: np.ndarray, up: int, fps: float, u: float) -> dict:
+def feet_figures(pts: np.ndarray, up: int, fps: float, u: float, st: np.ndarray = None) -> dict:
     """``floor`` (median lowest stance height, None without stance), ``floor_lowest``,
-    ``slide`` and ``glide`` (module doc) of foot points ``(F, P, 3)``."""
-    st = stance(pts, up, fps, u)
+    ``slide`` and ``glide`` (module doc) of foot points ``(F, P, 3)``; ``st`` their
+    :func:`stance`, when known."""
+    st = stance(pts, up, fps, u) if st is None else st
     out = {"floor": None, "floor_lowest": None, "slide": 0.0, "glide": 0.0}
     if not st.any():
         return out
@@ -162,23 +179,60 @@ def feet_figures(pts: np.ndarray, up: int, fps: float, u: float) -> dict:
 
 def _slide(g: np.ndarray, st: np.ndarray) -> float:
     """The largest horizontal extent of one stance run of one point: ``g`` ``(F, P, 3)``
-    ground positions, ``st`` ``(F, P)`` stance."""
+    ground positions, ``st`` ``(F, P)`` stance.  Runs in column then frame order; a run
+    whose bounding box's diagonal is no more than the largest extent so far is skipped
+    (its extent cannot be more).  The extents of the runs likely to count are measured
+    together (:func:`_widths`), any other one on its own (:func:`_diameter`)."""
+    col, a, b = _column_runs(st)
+    if len(col) == 0:
+        return 0.0
+    F = len(g)
+    flat = np.concatenate((np.swapaxes(g, 0, 1).reshape(-1, 3), np.zeros((1, 3))))
+    bounds = np.stack((col * F + a, col * F + b), axis=1).ravel()
+    lows = np.minimum.reduceat(flat, bounds, axis=0)[::2]
+    highs = np.maximum.reduceat(flat, bounds, axis=0)[::2]
+    box = np.linalg.norm(highs - lows, axis=1)
+    # Every run's extent is at least its box's widest side: runs whose box diagonal is
+    # below the widest side of any run are rarely measured.
+    likely = np.flatnonzero((box >= 0.999 * (highs - lows).max()) & (b - a <= 200))
+    width = dict(zip(likely.tolist(), _widths(flat, col[likely] * F + a[likely], b[likely] - a[likely]).tolist()))
     slide = 0.0
-    for p, a, b in zip(*(x.tolist() for x in _column_runs(st))):
-        q = g[a:b, p]
-        if math.dist(q.min(axis=0).tolist(), q.max(axis=0).tolist()) > slide:   # the box's diagonal bounds
-            slide = max(slide, _diameter(q))                                    # every distance
+    for k, (lo, hi) in enumerate(zip(lows.tolist(), highs.tolist())):
+        if math.dist(lo, hi) > slide:   # the box's diagonal bounds every distance
+            d = width[k] if k in width else _diameter(g[a[k]:b[k], col[k]])
+            slide = max(slide, d)
     return slide
 
 
-def _played_slide(clip: Clip, frames, span: tuple, u: float) -> float:
+_PAIRS = {}
+
+
+def _widths(flat: np.ndarray, first: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """:func:`_diameter` of each run of ``count`` (at most 200) rows of ``flat`` ``(N, 3)``
+    from row ``first``, all at once and to the same rounding."""
+    if len(count) == 0:
+        return np.zeros(0)
+    idx = []
+    for f0, n in zip(first.tolist(), count.tolist()):
+        if n not in _PAIRS:
+            _PAIRS[n] = np.stack(np.triu_indices(n))
+        idx.append(_PAIRS[n] + f0)
+    ij = np.concatenate(idx, axis=1)
+    d = flat[ij[0]] - flat[ij[1]]
+    sq = d * d
+    sq = (sq[:, 0] + sq[:, 1]) + sq[:, 2]      # the order np.linalg.norm sums in
+    starts = np.cumsum([0] + [x.shape[1] for x in idx[:-1]])
+    return np.sqrt(np.maximum.reduceat(sq, starts))
+
+
+def _played_slide(clip: Clip, frames, span: tuple, u: float, st: np.ndarray = None) -> float:
     """The source's own slide over the stretches of ``span`` a stage plays without a jump
     (runs of result frames whose source frame advances by at most 1.5 frames): stance as
-    over the whole span, each stance run cut where the stage jumps."""
+    over the whole span (``st``, when known), each stance run cut where the stage jumps."""
     a, b = span
     pts = clip.feet[a:b]
     up = clip.motion.up_index
-    st = stance(pts, up, clip.motion.fps, u)
+    st = stance(pts, up, clip.motion.fps, u) if st is None else st
     g = _ground(pts, up)
     f = np.asarray(frames, dtype=float)
     ok = np.isfinite(f)
@@ -191,6 +245,18 @@ def _played_slide(clip: Clip, frames, span: tuple, u: float) -> float:
         if sp is not None:
             slide = max(slide, _slide(g[sp[0] - a:sp[1] - a], st[sp[0] - a:sp[1] - a]))
     return slide
+
+
+def _span_feet(clip: Clip, span: tuple, u: float) -> tuple:
+    """``(stance, feet_figures)`` of the clip's frames ``span`` (half-open), measured once
+    per span and scale."""
+    cache = _clip_lazy(clip, "_span_feet", dict)
+    key = (span, u)
+    if key not in cache:
+        pts = clip.feet[span[0]:span[1]]
+        st = stance(pts, clip.motion.up_index, clip.motion.fps, u)
+        cache[key] = st, feet_figures(pts, clip.motion.up_index, clip.motion.fps, u, st)
+    return cache[key]
 
 
 _DIRECTIONS = np.stack([np.cos(np.linspace(0, np.pi, 64, endpoint=False)),
@@ -350,9 +416,9 @@ def stage_figures(res: Clip, stage, sources, u: float) -> StageQuality:
         if span is None:
             continue
         a, b = span
-        sf = feet_figures(clip.feet[a:b], up, clip.motion.fps, u)
+        sst, sf = _span_feet(clip, span, u)
         if sf["floor"] is not None:
-            src_slide.append(_played_slide(clip, frames[lo:hi + 1, 0], span, u))
+            src_slide.append(_played_slide(clip, frames[lo:hi + 1, 0], span, u, sst))
             src_glide.append(sf["glide"])
             src_floor.append((sf["floor"], sf["floor_lowest"]))
         if name in WALK_STAGES and clip.kind == "walk":
