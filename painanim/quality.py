@@ -268,7 +268,8 @@ def _diameter(q: np.ndarray) -> float:
     zero): exact up to 200 points, else among the extreme points in 64 directions (the
     diameter to within 0.03 %)."""
     if len(q) > 200:
-        nz = [c for c in range(3) if np.ptp(q[:, c]) > 0][:2] or [0, 1]
+        nz = [c for c in range(3) if np.ptp(q[:, c]) > 0][:2]
+        nz += [c for c in range(3) if c not in nz][:2 - len(nz)]   # two columns, a constant one if need be
         proj = q[:, nz] @ _DIRECTIONS.T
         q = q[np.unique(np.concatenate((proj.argmin(axis=0), proj.argmax(axis=0))))]
     return float(np.linalg.norm(q[:, None] - q[None], axis=-1).max())

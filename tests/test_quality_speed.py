@@ -5,6 +5,7 @@ measured together, the slide with its skipped runs, on real foot points."""
 import math
 
 import numpy as np
+import pytest
 from clips import read_clip
 
 from painanim import contacts
@@ -65,3 +66,15 @@ def test_slide_is_the_plain_slide_on_real_stances():
     st = np.ones(still.shape[:2], dtype=bool)
     g = Q._ground(still, m.up_index)
     assert Q._slide(g, st) == _plain_slide(g, st) > 0
+
+
+def test_the_diameter_of_a_long_run_moving_along_one_axis():
+    """Over 200 points (the projected path) with only one coordinate varying: the exact
+    length of the line (it raised before: one column against two-column directions)."""
+    from painanim.quality import _diameter
+
+    q = np.zeros((300, 3))
+    q[:, 1] = np.linspace(0.0, 0.05, 300)
+    assert _diameter(q) == pytest.approx(0.05, abs=1e-15)
+    q = np.zeros((300, 3))
+    assert _diameter(q) == 0.0
