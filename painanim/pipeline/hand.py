@@ -428,11 +428,13 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
     body = _body_of(base, s, rolemap, world)
     hand = _solve(base, s, plan, windows, pops, struck_from, rolemap, world, clips, body)
     lateral = struck_from in ("left", "right") and s.impact_point is None
-    if lateral and s.hand != "auto" and hand.side != struck_from and _head_depth(hand, body) > 0.0:
+    rear = None   # the rear of the head held by the hand of ``hand``, solved once if needed
+    depth = _head_depth(hand, body) if lateral and s.hand != "auto" and hand.side != struck_from else 0.0
+    if depth > 0.0:
         # the hand the settings chose reaches across the head to the far side: the rear of
         # the head instead, when its arm goes less deep into the head there
         rear = _solve(base, s, plan, windows, pops, None, rolemap, world, clips, body)
-        if _head_depth(rear, body) < _head_depth(hand, body):
+        if _head_depth(rear, body) < depth:
             why = (f"the blow came from the {struck_from}, but the {hand.side} arm (the Hand setting) would pass "
                    f"through the head reaching across to that side: the rear of the head")
             return dataclasses.replace(rear, impact_reason=why)
@@ -456,8 +458,9 @@ def build(base: Motion, s: PainSettings, plan: HandPlan, windows: ArmWindows, po
                 why = (f"the blow came from the {struck_from}; the {other} hand holds it (the {hand.side} arm's "
                        f"elbow would swing or pop holding that side)")
                 return dataclasses.replace(alt, impact_reason=why)
-    rear = _solve(base, dataclasses.replace(s, hand=hand.side), plan, windows, pops, None, rolemap, world, clips,
-                  body)
+    if rear is None:
+        rear = _solve(base, dataclasses.replace(s, hand=hand.side), plan, windows, pops, None, rolemap, world, clips,
+                      body)
     if _failure(rear) < _failure(hand):
         why = (f"the blow came from the {struck_from}, but the {hand.side} arm cannot hold that side smoothly "
                f"(its elbow swings or pops){nor}: the rear of the head")
