@@ -95,9 +95,7 @@ def attach(ctx: Context, idle: Motion) -> Context:
     lift = contacts.floor_height(R, ctx.reaction_world) - contacts.floor_height(part)
     part = _blend.align(contacts.lift(part, lift), 0, R, ctx.ranges.loop_reference, "ground")
     pad = max(1, int(round(PAD_SECONDS * ctx.fps)))
-    hold = part.frames(0, 1)
-    hold = hold.replace(translations=np.repeat(hold.translations, pad, axis=0),
-                        rotations=np.repeat(hold.rotations, pad, axis=0))
+    hold = part.take(np.zeros(pad, dtype=np.int64))   # the idle's first pose, held
     tail = concat([hold, part], R)
     world = tuple(np.concatenate((a, b)) for a, b in zip(ctx.reaction_world, tail.forward_kinematics()))
     N = R.num_frames
